@@ -1,0 +1,129 @@
+! The only procedures f2py sees (the extension pypack._core). Bare subroutines with
+! scalars and explicit-shape arrays, sizes hidden, a final integer status; no derived
+! types or module data cross the boundary. pypack/core.py checks the inputs once and
+! turns each status into an exception.
+
+!> Settle one stage of nsteps steps. x, v are (nd, n) with nd = 2 or 3; w is (ns, n)
+!> with rotations on (ns = 1 in 2D, 3 in 3D) and (ns, 0) with rotations off.
+subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young_wall, &
+                  poisson_wall, damping, friction, gravity, drag, vfluid, alpha1, beta1, &
+                  alpha2, beta2, cutoff, dt, skin, max_overlap_bound, ke_stop, integrator, &
+                  nthreads, nsteps, nke, steps_done, nrebuilds, max_overlap, ke, ke_step, &
+                  status)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use pypack_kinds, only: status_ok, status_invalid_input
+  use pypack_params, only: settle_params
+  use pypack_contact, only: effective_modulus
+  use pypack_integrate_2d, only: settle_2d => settle
+  use pypack_integrate_3d, only: settle_3d => settle
+  implicit none
+  integer(c_int), intent(in) :: nd, n, ns, nw
+  real(c_double), intent(inout) :: x(nd, n), v(nd, n), w(ns, nw)
+  real(c_double), intent(in) :: r(n), box(3), vfluid(3)
+  real(c_double), intent(in) :: density, young, poisson, young_wall, poisson_wall, damping, &
+                                friction, gravity, drag, alpha1, beta1, alpha2, beta2, &
+                                cutoff, dt, skin, max_overlap_bound, ke_stop
+  integer(c_int), intent(in) :: integrator, nthreads, nsteps, nke
+  integer(c_int), intent(out) :: steps_done, nrebuilds, status
+  real(c_double), intent(out) :: max_overlap
+  real(c_double), intent(out) :: ke(nke)
+  integer(c_int), intent(out) :: ke_step(nke)
+  !f2py intent(hide), depend(x) :: nd = shape(x, 0)
+  !f2py intent(hide), depend(x) :: n = shape(x, 1)
+  !f2py intent(hide), depend(w) :: ns = shape(w, 0)
+  !f2py intent(hide), depend(w) :: nw = shape(w, 1)
+  type(settle_params) :: p
+  integer :: steps, rebuilds, stat
+  integer, allocatable :: samples(:)
+
+  steps_done = 0
+  nrebuilds = 0
+  max_overlap = 0.0_c_double
+  ke = 0.0_c_double
+  ke_step = 0
+  status = status_invalid_input
+  if ((nd /= 2 .and. nd /= 3) .or. ns /= nd * 2 - 3 .or. (nw /= 0 .and. nw /= n)) return
+  if (n > 0) then
+    if (minval(r) <= 0.0_c_double) return
+  end if
+  if (dt <= 0.0_c_double .or. skin <= 0.0_c_double .or. density <= 0.0_c_double) return
+
+  p%box = box
+  p%density = density
+  p%estar = effective_modulus(young, poisson, young, poisson)
+  p%estar_wall = effective_modulus(young, poisson, young_wall, poisson_wall)
+  p%damping = damping
+  p%friction = friction
+  p%gravity = gravity
+  p%drag = drag
+  p%vfluid = vfluid
+  p%alpha1 = alpha1
+  p%beta1 = beta1
+  p%alpha2 = alpha2
+  p%beta2 = beta2
+  p%cutoff = cutoff
+  p%dt = dt
+  p%skin = skin
+  p%max_overlap = max_overlap_bound
+  p%ke_stop = ke_stop
+  p%integrator = integrator
+  p%nthreads = max(1, nthreads)
+  p%rotations = nw > 0
+  p%use_friction = friction > 0.0_c_double
+  p%use_drag = drag /= 0.0_c_double
+  p%use_nearfield = (alpha1 /= 0.0_c_double .or. alpha2 /= 0.0_c_double) .and. cutoff > 0.0_c_double
+
+  allocate(samples(nke))
+  if (nd == 2) then
+    call settle_2d(p, n, x, v, w, r, nsteps, steps, rebuilds, max_overlap, ke, samples, stat)
+  else
+    call settle_3d(p, n, x, v, w, r, nsteps, steps, rebuilds, max_overlap, ke, samples, stat)
+  end if
+  steps_done = steps
+  nrebuilds = rebuilds
+  ke_step = samples
+  status = stat
+end subroutine settle
+
+!> All pairs (i, j), i < j (1-based), with |x_j - x_i| < max(r_i + r_j, cutoff) + skin,
+!> from the linked-cell grid. If capacity is too small, status = 4 and npairs says how
+!> many there are.
+subroutine neighbour_pairs(x, r, nd, n, cutoff, skin, capacity, pairs, npairs, status)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use pypack_kinds, only: status_ok, status_invalid_input
+  use pypack_cells, only: cell_grid, neighbour_list, grid_build, neighbour_list_build
+  implicit none
+  integer(c_int), intent(in) :: nd, n, capacity
+  real(c_double), intent(in) :: x(nd, n), r(n), cutoff, skin
+  integer(c_int), intent(out) :: pairs(2, capacity), npairs, status
+  !f2py intent(hide), depend(x) :: nd = shape(x, 0)
+  !f2py intent(hide), depend(x) :: n = shape(x, 1)
+  type(cell_grid) :: grid
+  type(neighbour_list) :: nl
+  integer :: i, k, m
+
+  pairs = 0
+  npairs = 0
+  status = status_invalid_input
+  if (n == 0) then
+    status = status_ok
+    return
+  end if
+  call grid_build(grid, x, max(2.0_c_double * maxval(r), cutoff) + skin, status)
+  if (status /= status_ok) return
+  call neighbour_list_build(nl, grid, x, r, cutoff, skin)
+  npairs = nl%npairs
+  if (npairs > capacity) then
+    status = status_invalid_input
+    return
+  end if
+  m = 0
+  do i = 1, n
+    do k = nl%start(i), nl%start(i + 1) - 1
+      m = m + 1
+      pairs(1, m) = i
+      pairs(2, m) = nl%items(k)
+    end do
+  end do
+  status = status_ok
+end subroutine neighbour_pairs

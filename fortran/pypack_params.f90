@@ -1,0 +1,36 @@
+!> The scalars of one settling stage, gathered once by the API layer.
+!> Feature switches (rotations, friction, drag, near-field) are fixed here, outside the
+!> step loop, so that each scene pays only for the physics it has (DESIGN section 2).
+module pypack_params
+  use pypack_kinds, only: dp
+  implicit none
+  private
+  public :: settle_params, integrator_algorithm2, integrator_forward_euler
+
+  integer, parameter :: integrator_algorithm2 = 0      !< SPEC 3: x(t+dt) = x(t) + dt v(t+dt)
+  integer, parameter :: integrator_forward_euler = 1   !< SPEC 3: x(t+dt) = x(t) + dt v(t)
+
+  type :: settle_params
+    real(dp) :: box(3) = 0.0_dp          !< domain lengths (L, B) along the lateral axes, m
+    real(dp) :: density = 1000.0_dp      !< rho, kg/m^3
+    real(dp) :: estar = 0.0_dp           !< particle-particle E*, Pa (SPEC 2)
+    real(dp) :: estar_wall = 0.0_dp      !< particle-wall E*, Pa
+    real(dp) :: damping = 0.0_dp         !< xi, Wellmann-Wriggers damping ratio
+    real(dp) :: friction = 0.0_dp        !< mu_d, sliding friction coefficient
+    real(dp) :: gravity = 0.0_dp         !< g, m/s^2, along -(last axis)
+    real(dp) :: drag = 0.0_dp            !< c_fluid, N s/m
+    real(dp) :: vfluid(3) = 0.0_dp       !< fluid velocity, m/s
+    real(dp) :: alpha1 = 0.0_dp, beta1 = 0.0_dp, alpha2 = 0.0_dp, beta2 = 0.0_dp
+    real(dp) :: cutoff = 0.0_dp          !< near-field cut-off on the centre distance, m
+    real(dp) :: dt = 0.0_dp              !< time step, s
+    real(dp) :: skin = 0.0_dp            !< Verlet skin, m
+    real(dp) :: max_overlap = 0.1_dp     !< bound on delta / min(r_i, r_j) before status_overlap
+    real(dp) :: ke_stop = 0.0_dp         !< end the stage when KE per particle < this, J (0: off)
+    integer :: integrator = integrator_algorithm2
+    integer :: nthreads = 1
+    logical :: rotations = .false.
+    logical :: use_friction = .false.
+    logical :: use_drag = .false.
+    logical :: use_nearfield = .false.
+  end type settle_params
+end module pypack_params

@@ -1,0 +1,72 @@
+project('pypack', 'c', 'fortran',
+  version: '0.1.0',
+  license: 'MIT',
+  meson_version: '>= 1.1.0',
+  default_options: ['buildtype=release', 'b_ndebug=if-release', 'warning_level=1'],
+)
+
+py = import('python').find_installation(pure: false)
+py_dep = py.dependency()
+fc = meson.get_compiler('fortran')
+
+# Safe for any x86-64 / aarch64 machine: -O3 from buildtype=release, no -ffast-math
+# (the core relies on NaN checks). -Dnative=true adds -march=native.
+fortran_args = ['-fno-range-check']
+if get_option('native')
+  fortran_args += ['-march=native']
+endif
+omp_dep = dependency('openmp', language: 'fortran', required: get_option('openmp'))
+add_project_arguments(fortran_args, language: 'fortran')
+
+# meson refuses absolute include paths into the source tree (a .venv inside the
+# checkout), so the numpy and f2py include directories are made relative.
+incdir_numpy = run_command(py,
+  ['-c', 'import os, numpy; print(os.path.relpath(numpy.get_include()))'],
+  check: true).stdout().strip()
+incdir_f2py = run_command(py,
+  ['-c', 'import os, numpy.f2py; print(os.path.relpath(numpy.f2py.get_include()))'],
+  check: true).stdout().strip()
+inc_np = include_directories(incdir_numpy, incdir_f2py)
+
+# The Fortran core, listed in module dependency order; one static library serves the
+# extension and the Fortran unit tests.
+core_sources = files(
+  'fortran/pypack_kinds.f90',
+  'fortran/pypack_params.f90',
+  'fortran/pypack_contact.f90',
+  'fortran/pypack_cells.f90',
+  'fortran/pypack_integrate_2d.f90',
+  'fortran/pypack_integrate_3d.f90',
+)
+core_lib = static_library('pypack_core', core_sources,
+  dependencies: omp_dep,
+  pic: true,
+)
+
+api_source = files('fortran/pypack_core_api.f90')
+core_wrapper = custom_target('_coremodule',
+  input: api_source,
+  output: ['_coremodule.c', '_core-f2pywrappers.f'],
+  command: [py, '-m', 'numpy.f2py', '@INPUT@', '-m', '_core', '--lower',
+            '--build-dir', '@OUTDIR@'],
+)
+
+py.extension_module('_core',
+  [api_source, core_wrapper, incdir_f2py / 'fortranobject.c'],
+  include_directories: inc_np,
+  link_with: core_lib,
+  dependencies: [py_dep, omp_dep],
+  install: true,
+  subdir: 'pypack',
+)
+
+py.install_sources(
+  'pypack/__init__.py',
+  'pypack/errors.py',
+  'pypack/scene.py',
+  'pypack/core.py',
+  'pypack/physics.py',
+  subdir: 'pypack',
+)
+
+subdir('tests/fortran')

@@ -1,0 +1,185 @@
+"""Thin wrapper over the compiled core ``pypack._core``: checks, status -> exceptions."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from .errors import ParameterError, RSASaturationError, UnstableStepError
+from .physics import hertz_step, time_step
+from .scene import Scene
+
+STATUS_OK = 0
+STATUS_NONFINITE = 1
+STATUS_OVERLAP = 2
+STATUS_RSA_SATURATED = 3
+STATUS_INVALID_INPUT = 4
+STATUS_UNSUPPORTED = 5
+
+INTEGRATORS = {"algorithm2": 0, "forward-euler": 1}
+
+#: Kinetic-energy samples returned per settling stage.
+KE_SAMPLES = 100
+
+
+@dataclass
+class State:
+    """State after a settling stage.
+
+    Attributes
+    ----------
+    positions : (N, dim) float64, m
+    velocities : (N, dim) float64, m/s
+    spins : (N,) float64 in 2D, (N, 3) in 3D, rad/s; None with rotations off
+    info : dict
+        ``steps`` done, ``wall_time_s``, ``max_overlap`` (largest delta / min(r_i, r_j)),
+        ``kinetic_energy`` (J) at ``kinetic_energy_steps``, ``rebuilds`` of the
+        neighbour list, ``particle_steps``, ``dt`` (s), ``threads``.
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    spins: np.ndarray | None
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def _as_columns(a: Any, n: int, dim: int, name: str) -> np.ndarray:
+    """A private (dim, N) Fortran-ordered float64 copy of an (N, dim) array."""
+    arr = np.array(a, dtype=np.float64, order="C", copy=True)
+    if arr.shape != (n, dim):
+        raise ParameterError(f"{name} must have shape (N, {dim}) = ({n}, {dim}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} must be finite")
+    return arr.T   # (dim, N), Fortran-contiguous view of the fresh copy: f2py copies nothing
+
+
+def _spin_columns(spins: Any, n: int, dim: int) -> np.ndarray:
+    ns = 1 if dim == 2 else 3
+    if spins is None:
+        return np.zeros((ns, n), dtype=np.float64, order="F")
+    arr = np.array(spins, dtype=np.float64, copy=True).reshape(n, ns) if dim == 2 else \
+        np.array(spins, dtype=np.float64, order="C", copy=True)
+    if arr.shape != (n, ns):
+        raise ParameterError(f"spins must have shape ({n},) in 2D or ({n}, 3) in 3D")
+    return np.ascontiguousarray(arr).T
+
+
+def raise_for_status(status: int, scene: Scene, dt: float, steps: int,
+                     max_overlap: float) -> None:
+    """Turn a core status into an exception a user understands."""
+    if status == STATUS_OK:
+        return
+    if status in (STATUS_NONFINITE, STATUS_OVERLAP):
+        what = ("the state became non-finite (NaN/Inf)" if status == STATUS_NONFINITE else
+                f"an overlap reached {max_overlap:.3g} of the smaller radius "
+                f"(bound dynamics.max_overlap = {scene.dynamics.max_overlap:g})")
+        try:
+            advice = f"the Hertz step t_c/5 of SPEC eq. 23 is {hertz_step(scene):.3e} s"
+        except ParameterError:
+            advice = "see SPEC eq. 23 for the Hertz step"
+        raise UnstableStepError(
+            f"unstable time step: after {steps} steps at dt = {dt:.3e} s {what}; {advice}; "
+            'use a smaller dynamics.dt or dt = "auto"')
+    if status == STATUS_RSA_SATURATED:
+        raise RSASaturationError("random sequential addition saturated")
+    if status == STATUS_UNSUPPORTED:
+        raise ParameterError("the compiled core does not support this scheme")
+    raise ParameterError(f"the compiled core rejected its input (status {status})")
+
+
+def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration: float,
+             spins: Any = None, *, threads: int = 1) -> State:
+    """Run one settling stage (no RSA): the whole time loop runs in the compiled core.
+
+    Parameters
+    ----------
+    positions : (N, dim) array_like, m
+        Centres; the domain is [0, L] (x [0, B] in 3D) laterally with a floor at 0.
+    velocities : (N, dim) array_like, m/s
+    radii : (N,) array_like, m
+    scene : Scene
+        Material, forces and dynamics; ``domain.dimension`` must match ``dim``.
+    duration : float, s
+        Simulated time; ``round(duration / dt)`` steps are run.
+    spins : (N,) (2D) or (N, 3) (3D) array_like, rad/s, optional
+        Initial spins; ignored (and returned as None) when rotations are off.
+    threads : int
+        OpenMP threads for the pair loop (results agree to round-off).
+
+    Returns
+    -------
+    State
+    """
+    dim = scene.domain.dimension
+    r = np.array(radii, dtype=np.float64, copy=True).reshape(-1)
+    n = r.size
+    if np.any(~np.isfinite(r)) or np.any(r <= 0.0):
+        raise ParameterError("radii must be finite and > 0 m")
+    x = _as_columns(positions, n, dim, "positions")
+    v = _as_columns(velocities, n, dim, "velocities")
+    if not isinstance(duration, int | float) or not duration >= 0.0:
+        raise ParameterError(f"duration must be a number >= 0 s, got {duration!r}")
+    if not isinstance(threads, int) or threads < 1:
+        raise ParameterError(f"threads must be an integer >= 1, got {threads!r}")
+    dyn = scene.dynamics
+    rotations = dyn.rotations
+    ns = 1 if dim == 2 else 3
+    w = _spin_columns(spins, n, dim) if rotations else np.zeros((ns, 0), order="F")
+    dt = time_step(scene)
+    nsteps = int(round(duration / dt))
+    mat, frc = scene.material, scene.forces
+    nf = frc.nearfield
+    box = np.zeros(3)
+    box[: dim - 1] = scene.domain.lateral
+    vfluid = np.zeros(3)
+    vfluid[: len(frc.fluid_velocity)] = frc.fluid_velocity
+    skin = dyn.skin * float(r.max()) if n else 1.0
+
+    t0 = time.perf_counter()
+    steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
+        x, v, w, r, box, scene.particles.density, mat.young, mat.poisson,
+        mat.wall_young or mat.young, mat.poisson if mat.wall_poisson is None else mat.wall_poisson,
+        mat.damping, mat.friction, frc.gravity, frc.drag, vfluid,
+        nf.alpha1, nf.beta1, nf.alpha2, nf.beta2, nf.cutoff,
+        dt, skin, dyn.max_overlap, dyn.ke_stop, INTEGRATORS[dyn.integrator], threads,
+        nsteps, KE_SAMPLES)
+    wall = time.perf_counter() - t0
+    raise_for_status(int(status), scene, dt, int(steps), float(max_overlap))
+    keep = ke_step > 0
+    spins_out = None
+    if rotations:
+        spins_out = w[0].copy() if dim == 2 else np.ascontiguousarray(w.T)
+    info = {
+        "steps": int(steps), "wall_time_s": wall, "max_overlap": float(max_overlap),
+        "kinetic_energy": ke[keep].copy(), "kinetic_energy_steps": ke_step[keep].copy(),
+        "rebuilds": int(rebuilds), "particle_steps": int(steps) * n, "dt": dt,
+        "threads": threads,
+    }
+    return State(np.ascontiguousarray(x.T), np.ascontiguousarray(v.T), spins_out, info)
+
+
+def neighbour_pairs(positions: Any, radii: Any, cutoff: float = 0.0,
+                    skin: float = 0.0) -> np.ndarray:
+    """Pairs (i, j), i < j, 0-based, with |x_j - x_i| < max(r_i + r_j, cutoff) + skin.
+
+    Found on the compiled core's linked-cell grid; (M, 2) int array sorted by (i, j).
+    """
+    r = np.array(radii, dtype=np.float64).reshape(-1)
+    pos = np.asarray(positions, dtype=np.float64)
+    x = _as_columns(pos, r.size, pos.shape[1], "positions")
+    capacity = max(16, 8 * r.size)
+    eps = max(skin, 1e-300)
+    while True:
+        pairs, npairs, status = _core.neighbour_pairs(x, r, cutoff, eps, capacity)
+        if status == STATUS_OK:
+            break
+        if npairs <= capacity:
+            raise_for_status(int(status), None, 0.0, 0, 0.0)  # type: ignore[arg-type]
+        capacity = int(npairs)
+    out = pairs[:, :npairs].T.astype(np.int64) - 1
+    order = np.lexsort((out[:, 1], out[:, 0]))
+    return out[order]
