@@ -37,6 +37,8 @@ core_sources = files(
   'fortran/pypack_cells.f90',
   'fortran/pypack_integrate_2d.f90',
   'fortran/pypack_integrate_3d.f90',
+  'fortran/pypack_random.f90',
+  'fortran/pypack_rsa.f90',
 )
 core_lib = static_library('pypack_core', core_sources,
   dependencies: omp_dep,
@@ -60,12 +62,21 @@ py.extension_module('_core',
   subdir: 'pypack',
 )
 
+# Every module of the Python layer (meson does not glob; keep this list complete).
 py.install_sources(
   'pypack/__init__.py',
+  'pypack/_version.py',
   'pypack/errors.py',
   'pypack/scene.py',
-  'pypack/core.py',
   'pypack/physics.py',
+  'pypack/core.py',
+  'pypack/sizes.py',
+  'pypack/domain.py',
+  'pypack/generate.py',
+  'pypack/io.py',
+  'pypack/plot.py',
+  'pypack/cli.py',
+  'pypack/bench.py',
   subdir: 'pypack',
 )
 

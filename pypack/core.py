@@ -183,3 +183,64 @@ def neighbour_pairs(positions: Any, radii: Any, cutoff: float = 0.0,
     out = pairs[:, :npairs].T.astype(np.int64) - 1
     order = np.lexsort((out[:, 1], out[:, 0]))
     return out[order]
+
+
+#: MRG32k3a moduli: the six RNG state words live in [0, m1) x3 and [0, m2) x3.
+_M1, _M2 = 4294967087, 4294944443
+
+
+def rng_state(seed: int | np.random.SeedSequence) -> np.ndarray:
+    """The core's six MRG32k3a state words from a seed or a spawned SeedSequence."""
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    words = ss.generate_state(6, dtype=np.uint32).astype(np.int64)
+    words[:3] %= _M1
+    words[3:] %= _M2
+    if not words[:3].any():
+        words[0] = 1
+    if not words[3:].any():
+        words[3] = 1
+    return words.astype(np.float64)
+
+
+def rsa_layer(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: float,
+              z_hi: float, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Random sequential addition of one layer in the slab [z_lo, z_hi] (SPEC 1).
+
+    Particles are added until their volume (disc area in 2D) reaches
+    ``layers.density`` times the slab's; old ``positions``/``radii`` are obstacles.
+    ``state`` (6 RNG words, see :func:`rng_state`) is advanced in place.
+
+    Returns
+    -------
+    (positions (M, dim) m, radii (M,) m, tries)
+    """
+    from .sizes import law_arguments, particle_volume
+
+    dim = scene.domain.dimension
+    r_old = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1)
+    x_old = np.asarray(positions, dtype=np.float64).reshape(-1, dim)
+    if r_old.size == 0:
+        # f2py rejects zero-length arrays here; one far-below particle is never an obstacle
+        # (the core only considers particles reaching above z_lo).
+        r_old = np.array([scene.particles.r_min])
+        x_old = np.full((1, dim), 0.5 * scene.particles.r_min)
+        x_old[0, -1] = z_lo - 1.0e6
+    x_old = _as_columns(x_old, r_old.size, dim, "positions")
+    lateral = float(np.prod(scene.domain.lateral))
+    target = scene.layers.density * lateral * (z_hi - z_lo)
+    p = scene.particles
+    capacity = int(target / float(particle_volume(p.r_min, dim))) + 16
+    box = np.zeros(3)
+    box[: dim - 1] = scene.domain.lateral
+    law, radius, mean, std, lo, hi = law_arguments(p)
+    x_new, r_new, n_new, tries, status = _core.rsa_layer(
+        x_old, r_old, box, z_lo, z_hi, target, law, radius, mean, std, lo, hi, state,
+        scene.layers.max_tries, capacity)
+    if status == STATUS_RSA_SATURATED:
+        sat = "0.547 (2D discs)" if dim == 2 else "0.38 (3D spheres)"
+        raise RSASaturationError(
+            f"layers.density = {scene.layers.density:g} is not reachable by random sequential "
+            f"addition: {scene.layers.max_tries} consecutive tries found no free place after "
+            f"{n_new} particles; RSA saturates near {sat}, use a lower layers.density")
+    raise_for_status(int(status), scene, 0.0, 0, 0.0)
+    return np.ascontiguousarray(x_new[:, :n_new].T), r_new[:n_new].copy(), int(tries)

@@ -1,0 +1,189 @@
+"""Algorithm 1 of the paper (SPEC section 1): RSA layers settled by gravity until the
+bed reaches the desired height; the :class:`Pack` result."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ._version import __version__
+from .core import rng_state, rsa_layer, simulate
+from .domain import max_height, packing_density, surface_height
+from .errors import PypackError
+from .physics import time_step
+from .scene import Scene
+
+
+@dataclass
+class Pack:
+    """A generated pack.
+
+    Attributes
+    ----------
+    scene : Scene
+    positions : (N, dim) float64, m
+    radii : (N,) float64, m
+    velocities : (N, dim) float64, m/s, at the end of the last settling stage
+    spins : (N,) (2D) or (N, 3) (3D) float64, rad/s, or None with rotations off
+    layer : (N,) int, the layer (0-based) each particle was added in
+    phi : float, packing density by SPEC section 4 (parts below H_d)
+    info : dict
+        ``n_particles``, ``n_layers``, ``height`` (bed height by the stop rule, m),
+        ``height_max`` (max z + r, m), ``wall_time_s``, ``steps``, ``particle_steps``,
+        ``max_overlap`` (largest delta / r), ``kinetic_energy`` (J, end of last stage),
+        ``dt`` (s), ``seed``, ``version``, ``stop``.
+    layers : dict of (n_layers,) arrays: ``added``, ``height`` (m, stop rule),
+        ``height_max`` (m), ``kinetic_energy`` (J), ``wall_time`` (s), ``steps``.
+    """
+
+    scene: Scene
+    positions: np.ndarray
+    radii: np.ndarray
+    velocities: np.ndarray
+    spins: np.ndarray | None
+    layer: np.ndarray
+    phi: float
+    info: dict[str, Any] = field(default_factory=dict)
+    layers: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def to_dataset(self) -> Any:
+        """The pack as an xarray Dataset (schema in pypack.io)."""
+        from .io import pack_to_dataset
+        return pack_to_dataset(self)
+
+    def to_netcdf(self, path: str) -> None:
+        """Write the pack to a netCDF file (durably: part file, then rename)."""
+        from .io import write_dataset
+        write_dataset(self.to_dataset(), path)
+
+    @classmethod
+    def from_netcdf(cls, path: str) -> Pack:
+        from .io import pack_from_netcdf
+        return pack_from_netcdf(path)
+
+    @classmethod
+    def from_dataset(cls, ds: Any) -> Pack:
+        from .io import pack_from_dataset
+        return pack_from_dataset(ds)
+
+
+def bed_height(positions: np.ndarray, radii: np.ndarray, scene: Scene) -> float:
+    """Bed height for the stop test, m, by the scene's rule ``layers.stop`` (SPEC 1)."""
+    if scene.layers.stop == "max":
+        return max_height(positions, radii)
+    return surface_height(positions, radii, scene)
+
+
+def _progress_bar(enabled: bool, scene: Scene) -> Any:
+    if not enabled or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+    return tqdm(total=round(scene.domain.height, 6), unit="m", desc="pack height",
+                bar_format="{desc}: {bar} {n:.3f}/{total:.3f} m {postfix}", file=sys.stderr)
+
+
+def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: bool = False,
+             *, threads: int = 1, max_layers: int | None = None) -> Pack:
+    """Generate one pack by Algorithm 1 (SPEC section 1).
+
+    Layers are added by RSA in the slab [top, top + h0], where top = max(z + r), and the
+    whole bed is settled by gravity for ``dynamics.settle_time``, until the bed height by
+    ``layers.stop`` reaches ``domain.height``.
+
+    Parameters
+    ----------
+    scene : Scene
+    seed : int or numpy.random.SeedSequence
+        The same seed gives the same pack on the same build.
+    progress : bool
+        Show a progress bar (layers, height, simulated time) when stderr is a terminal.
+    threads : int
+        OpenMP threads of the settling stages.
+    max_layers : int, optional
+        Safety bound on the number of layers (default: four times the number a
+        layer of density phi0 that never compacts would need, plus 10).
+
+    Returns
+    -------
+    Pack
+    """
+    dim = scene.domain.dimension
+    h0, hd = scene.layers.thickness, scene.domain.height
+    if max_layers is None:
+        max_layers = 4 * math.ceil(hd / (h0 * scene.layers.density)) + 10
+    state = rng_state(seed)
+    dt = time_step(scene)
+    positions = np.zeros((0, dim))
+    velocities = np.zeros((0, dim))
+    radii = np.zeros(0)
+    layer = np.zeros(0, dtype=np.int64)
+    spins = None
+    if scene.dynamics.rotations:
+        spins = np.zeros(0) if dim == 2 else np.zeros((0, 3))
+    log: dict[str, list[float]] = {k: [] for k in
+                                   ("added", "height", "height_max", "kinetic_energy",
+                                    "wall_time", "steps", "tries")}
+    steps = particle_steps = 0
+    overlap = 0.0
+    energy = 0.0
+    top = height = 0.0
+    t_start = time.perf_counter()
+    bar = _progress_bar(progress, scene)
+    try:
+        while height < hd:
+            k = len(log["added"])
+            if k >= max_layers:
+                raise PypackError(
+                    f"the pack did not reach domain.height = {hd:g} m in {max_layers} layers "
+                    f"(bed height {height:.4g} m); check layers.thickness and layers.density")
+            t_layer = time.perf_counter()
+            new_x, new_r, tries = rsa_layer(positions, radii, scene, top, top + h0, state)
+            positions = np.vstack([positions, new_x])
+            velocities = np.vstack([velocities, np.zeros_like(new_x)])   # new ones at rest
+            radii = np.concatenate([radii, new_r])
+            layer = np.concatenate([layer, np.full(new_r.size, k, dtype=np.int64)])
+            if spins is not None:
+                spins = np.concatenate([spins, np.zeros((new_r.size,) + spins.shape[1:])])
+            state_out = simulate(positions, velocities, radii, scene, scene.dynamics.settle_time,
+                                 spins=spins, threads=threads)
+            positions, velocities, spins = (state_out.positions, state_out.velocities,
+                                            state_out.spins)
+            info = state_out.info
+            steps += info["steps"]
+            particle_steps += info["particle_steps"]
+            overlap = max(overlap, info["max_overlap"])
+            energy = float(info["kinetic_energy"][-1]) if info["kinetic_energy"].size else 0.0
+            top = max_height(positions, radii)
+            height = bed_height(positions, radii, scene)
+            for key, value in (("added", new_r.size), ("height", height), ("height_max", top),
+                               ("kinetic_energy", energy),
+                               ("wall_time", time.perf_counter() - t_layer),
+                               ("steps", info["steps"]), ("tries", tries)):
+                log[key].append(value)
+            if bar is not None:
+                bar.n = round(min(height, hd), 6)
+                bar.set_postfix_str(f"layer {k + 1}, N={radii.size}, "
+                                    f"t={(k + 1) * scene.dynamics.settle_time:g} s simulated")
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t_start
+    phi = packing_density(positions, radii, scene)
+    seed_int = int(seed.entropy) if isinstance(seed, np.random.SeedSequence) else int(seed)
+    spawn_key = list(seed.spawn_key) if isinstance(seed, np.random.SeedSequence) else []
+    info_out = {
+        "n_particles": int(radii.size), "n_layers": len(log["added"]), "height": height,
+        "height_max": top, "wall_time_s": wall, "steps": steps,
+        "particle_steps": particle_steps, "max_overlap": overlap, "kinetic_energy": energy,
+        "dt": dt, "seed": seed_int, "spawn_key": spawn_key, "version": __version__,
+        "stop": scene.layers.stop, "threads": threads,
+    }
+    layers = {k: np.asarray(v, dtype=np.float64 if k in ("height", "height_max",
+                                                           "kinetic_energy", "wall_time")
+                            else np.int64) for k, v in log.items()}
+    return Pack(scene, positions, radii, velocities, spins, layer, phi, info_out, layers)
