@@ -1,0 +1,543 @@
+"""Throughput of the compiled core: particle-steps per second on settled dense beds.
+
+``pypack bench`` (and ``python -m pypack.bench``) builds, in memory and without RSA,
+
+- the 3D bed of the paper's example 5.3: about 8 000 spheres, r = 0.02 m, in a
+  1 m x 1 m box, about 0.45 m deep;
+- the 2D bed of example 5.1: about 1 300 discs, r = 0.01 m, in L = 1 m;
+
+and times fixed numbers of steps of :func:`pypack.simulate` on them: 1 and 2 threads
+with rotations on and off, the cost of each physics term on the 3D bed, and the cost
+per particle-step of 3D beds of about 1e3, 1e4 and 1e5 spheres (the same bed tiled
+laterally at fixed depth; it must stay flat, O(N)).
+
+A bed is built from a jittered lattice of particles about half a diameter apart, which
+falls under ten times the scene's gravity with strong contact damping, then settles
+under the scene's own gravity and finally comes to rest with rotations off and extra
+drag (so that no surface sphere keeps rolling). Nothing is cached on disk.
+
+Every figure is the median of ``repeats`` runs, and the runs of all cases are
+interleaved (case A, B, C, A, B, C, ...), so that a machine that slows down or speeds up
+during the benchmark shifts all cases alike. Ratios are taken against a baseline
+measured in the same run, because absolute speeds of a shared machine are noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from .core import simulate
+from .physics import masses
+from .scene import Scene
+
+#: Example 5.3 of the paper (SPEC section 5): 3D, congruent spheres r = 0.02 m.
+EXAMPLE_5_3: dict[str, Any] = {
+    "domain": {"dimension": 3, "length": 1.0, "width": 1.0, "height": 0.5},
+    "particles": {"radius": 0.02, "density": 1000.0},
+    "material": {"young": 1.0e8, "poisson": 0.25, "damping": 0.1, "friction": 0.2},
+    "forces": {"gravity": 2.0, "drag": 0.005},
+    "dynamics": {"rotations": True, "dt": 1.0e-4},
+}
+
+#: Example 5.1 of the paper: 2D, congruent discs r = 0.01 m.
+EXAMPLE_5_1: dict[str, Any] = {
+    "domain": {"dimension": 2, "length": 1.0, "height": 0.5},
+    "particles": {"radius": 0.01, "density": 1000.0},
+    "material": {"young": 1.0e8, "poisson": 0.25, "damping": 0.1, "friction": 0.2},
+    "forces": {"gravity": 2.0, "drag": 0.005},
+    "dynamics": {"rotations": True, "dt": 1.0e-4},
+}
+
+#: Particles per m^2 of floor of the 3D bed (8 000 spheres on 1 m x 1 m).
+AREAL_COUNT_3D = 8000.0
+#: Particles per m of floor of the 2D bed (1 320 discs on L = 1 m).
+LINEAR_COUNT_2D = 1320.0
+#: Lattice spacing of the initial gas, in radii (half a diameter of gap).
+LATTICE_SPACING = 2.5
+#: Lateral size of the tile of the scaling beds, m (about 890 spheres).
+TILE_SIZE = 1.0 / 3.0
+#: Near-field term of the cost table: a weak attraction alpha1 / d^2 (about 1e-3 of the
+#: weight at contact) with a cut-off of 2.5 radii.
+NEARFIELD_ALPHA1 = 1.0e-7
+NEARFIELD_BETA1 = 2.0
+NEARFIELD_CUTOFF_RADII = 2.5
+
+
+@dataclass(frozen=True)
+class Bed:
+    """A settled bed, ready to be timed.
+
+    Attributes
+    ----------
+    label : str
+        Short description, e.g. ``"3D 8000 spheres"``.
+    scene : Scene
+        The scene of the bed (the paper's data, lateral size of the bed).
+    positions : (N, dim) float64, m
+    velocities : (N, dim) float64, m/s
+    spins : (N,) float64 in 2D, (N, 3) in 3D, rad/s
+    radii : (N,) float64, m
+    """
+
+    label: str
+    scene: Scene
+    positions: np.ndarray
+    velocities: np.ndarray
+    spins: np.ndarray
+    radii: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of particles."""
+        return int(self.radii.size)
+
+    @property
+    def dim(self) -> int:
+        """Space dimension, 2 or 3."""
+        return int(self.positions.shape[1])
+
+
+def available_cores() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:   # not Linux
+        return os.cpu_count() or 1
+
+
+def machine_info() -> dict[str, Any]:
+    """The machine the figures come from: CPU model, cores, Python and platform.
+
+    Returns
+    -------
+    dict
+        ``cpu`` (model name from ``/proc/cpuinfo``), ``logical_cpus``, ``physical_cores``
+        (distinct (physical id, core id) pairs; None where unknown), ``usable_cpus``
+        (this process's affinity), ``mhz``, ``platform``, ``python``, ``numpy``.
+    """
+    cpu, mhz = platform.processor() or "unknown", None
+    cores: set[tuple[str, str]] = set()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            phys = core = ""
+            for line in fh:
+                key, _, value = line.partition(":")
+                key, value = key.strip(), value.strip()
+                if key == "model name":
+                    cpu = value
+                elif key == "cpu MHz" and mhz is None:
+                    mhz = float(value)
+                elif key == "physical id":
+                    phys = value
+                elif key == "core id":
+                    core = value
+                elif not key and core:
+                    cores.add((phys, core))
+                    core = ""
+            if core:
+                cores.add((phys, core))
+    except OSError:
+        pass
+    return {
+        "cpu": cpu, "logical_cpus": os.cpu_count(), "physical_cores": len(cores) or None,
+        "usable_cpus": available_cores(), "mhz": mhz, "platform": platform.platform(),
+        "python": platform.python_version(), "numpy": np.__version__,
+    }
+
+
+def format_machine(info: dict[str, Any] | None = None) -> str:
+    """One line naming the machine (see :func:`machine_info`)."""
+    m = machine_info() if info is None else info
+    cores = f"{m['physical_cores']} physical cores, " if m["physical_cores"] else ""
+    mhz = f" at {m['mhz']:.0f} MHz" if m["mhz"] else ""
+    return (f"{m['cpu']}{mhz}; {cores}{m['logical_cpus']} logical CPUs "
+            f"({m['usable_cpus']} usable); {m['platform']}; Python {m['python']}, "
+            f"NumPy {m['numpy']}")
+
+
+def bed_scene(dim: int, lateral: float | None = None) -> Scene:
+    """The paper's scene of a benchmark bed (example 5.3 in 3D, 5.1 in 2D).
+
+    Parameters
+    ----------
+    dim : int
+        2 or 3.
+    lateral : float, m, optional
+        Side of the (square, in 3D) floor; the example's 1 m by default.
+    """
+    data = EXAMPLE_5_3 if dim == 3 else EXAMPLE_5_1
+    scene = Scene.from_dict(data)
+    if lateral is None:
+        return scene
+    changes: dict[str, Any] = {"domain.length": float(lateral)}
+    if dim == 3:
+        changes["domain.width"] = float(lateral)
+    return scene.replace(**changes)
+
+
+def lattice_gas(lateral: Sequence[float], n: int, radius: float,
+                rng: np.random.Generator, spacing: float = LATTICE_SPACING) -> np.ndarray:
+    """n non-overlapping centres on a jittered lattice, filled from the floor up.
+
+    Parameters
+    ----------
+    lateral : (dim - 1,) sequence of float, m
+        Floor extents (L,) in 2D, (L, B) in 3D; walls at 0 and at each extent.
+    n : int
+        Number of particles.
+    radius : float, m
+    rng : numpy.random.Generator
+        Draws the jitter and which sites of the top layer are filled.
+    spacing : float
+        Lattice spacing in radii (> 2); the lateral spacing is stretched to fit the walls.
+
+    Returns
+    -------
+    (n, dim) float64, m
+        Every particle lies inside the walls, above the floor, and touches no other.
+    """
+    lat = np.asarray(lateral, dtype=np.float64)
+    dim = lat.size + 1
+    counts = np.maximum(1, np.floor((lat - 2.0 * radius) / (spacing * radius)).astype(int) + 1)
+    steps = np.where(counts > 1, (lat - 2.0 * radius) / np.maximum(counts - 1, 1), np.inf)
+    gap = min(float(steps.min()), spacing * radius) - 2.0 * radius
+    jitter = 0.49 * gap              # |x_i - x_j| >= spacing - 2 jitter > 2 r
+    per_layer = int(np.prod(counts))
+    layers = -(-n // per_layer)
+    axes = [radius + np.arange(c) * (s if np.isfinite(s) else 0.0)
+            for c, s in zip(counts, steps, strict=True)]
+    axes.append(radius + jitter + np.arange(layers) * spacing * radius)
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
+    grid = grid[np.argsort(grid[:, -1], kind="stable")]
+    full = (layers - 1) * per_layer
+    top = full + rng.choice(per_layer, size=n - full, replace=False)
+    pos = np.concatenate([grid[:full], grid[np.sort(top)]])
+    pos += rng.uniform(-jitter, jitter, size=pos.shape)
+    pos[:, :-1] = np.clip(pos[:, :-1], radius, lat - radius)
+    pos[:, -1] = np.maximum(pos[:, -1], radius)
+    return pos
+
+
+def _zero_spins(n: int, dim: int) -> np.ndarray:
+    return np.zeros(n) if dim == 2 else np.zeros((n, 3))
+
+
+def settle_bed(positions: np.ndarray, radii: np.ndarray, scene: Scene, *,
+               fall_time: float = 0.3, settle_time: float = 0.15, rest_time: float = 0.1,
+               threads: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Let particles fall into a dense bed and come to rest (not the paper's Algorithm 1).
+
+    Three stages of :func:`pypack.simulate`: ``fall_time`` under ten times the scene's
+    gravity with damping ratio 0.5; ``settle_time`` under the scene's gravity, same
+    damping; ``rest_time`` with rotations off and ten times the drag, which stops the
+    surface spheres that would otherwise keep rolling.
+
+    Parameters
+    ----------
+    positions : (N, dim) float64, m
+        Non-overlapping start (e.g. :func:`lattice_gas`), at rest.
+    radii : (N,) float64, m
+    scene : Scene
+        Material, forces and domain of the bed.
+    fall_time, settle_time, rest_time : float, s
+    threads : int, optional
+        OpenMP threads of the set-up runs (all usable cores by default).
+
+    Returns
+    -------
+    positions, velocities, spins
+        (N, dim), (N, dim) and (N,) in 2D or (N, 3) in 3D; the spins are zero.
+    """
+    threads = available_cores() if threads is None else threads
+    dim = positions.shape[1]
+    xi = max(scene.material.damping, 0.5)
+    fall = scene.replace(**{"material.damping": xi, "dynamics.rotations": True,
+                            "forces.gravity": 10.0 * scene.forces.gravity})
+    settle = fall.replace(**{"forces.gravity": scene.forces.gravity})
+    rest = settle.replace(**{"dynamics.rotations": False,
+                             "forces.drag": max(10.0 * scene.forces.drag, 0.05)})
+    x = positions
+    v = np.zeros_like(x)
+    w = _zero_spins(len(x), dim)
+    for stage, duration in ((fall, fall_time), (settle, settle_time), (rest, rest_time)):
+        state = simulate(x, v, radii, stage, duration, spins=w, threads=threads)
+        x, v = state.positions, state.velocities
+        w = state.spins if state.spins is not None else _zero_spins(len(x), dim)
+    return x, v, _zero_spins(len(x), dim)
+
+
+def build_bed(dim: int = 3, lateral: float = 1.0, n: int | None = None, seed: int = 2016,
+              threads: int | None = None) -> Bed:
+    """A settled dense bed of the paper's example 5.3 (3D) or 5.1 (2D).
+
+    Parameters
+    ----------
+    dim : int
+        3 (spheres r = 0.02 m) or 2 (discs r = 0.01 m).
+    lateral : float, m
+        Side of the floor (1 m in the examples).
+    n : int, optional
+        Particles; by default the examples' areal density, 8 000 per m^2 in 3D
+        (about 0.45 m deep) and 1 320 per m in 2D (about 0.48 m deep).
+    seed : int
+        Seed of the lattice jitter: the same seed gives the same bed on the same build.
+    threads : int, optional
+        OpenMP threads of the set-up (all usable cores by default).
+
+    Returns
+    -------
+    Bed
+    """
+    scene = bed_scene(dim, lateral)
+    radius = scene.particles.radius
+    if n is None:
+        n = round(AREAL_COUNT_3D * lateral**2 if dim == 3 else LINEAR_COUNT_2D * lateral)
+    rng = np.random.default_rng(seed)
+    start = lattice_gas(scene.domain.lateral, n, radius, rng)
+    radii = np.full(n, radius)
+    x, v, w = settle_bed(start, radii, scene, threads=threads)
+    kind = "spheres" if dim == 3 else "discs"
+    return Bed(f"{dim}D {n} {kind}", scene, x, v, w, radii)
+
+
+def tile_bed(tile: Bed, copies: int, *, relax_time: float = 0.02,
+             threads: int | None = None) -> Bed:
+    """A bed ``copies`` times wider along each lateral axis, at the same depth.
+
+    The tile is translated side by side (copies^2 tiles in 3D, copies in 2D); the inner
+    walls are removed and the seams relax for ``relax_time`` with rotations off.
+
+    Parameters
+    ----------
+    tile : Bed
+    copies : int
+        Tiles along each lateral axis (1 returns ``tile`` itself).
+    relax_time : float, s
+    threads : int, optional
+        OpenMP threads of the relaxation (all usable cores by default).
+
+    Returns
+    -------
+    Bed
+    """
+    if copies == 1:
+        return tile
+    dim = tile.dim
+    side = tile.scene.domain.length
+    grids = np.meshgrid(*([np.arange(copies)] * (dim - 1)), indexing="ij")
+    shifts = np.stack([g.ravel() for g in grids], axis=1) * side
+    offsets = np.concatenate([shifts, np.zeros((len(shifts), 1))], axis=1)
+    x = (tile.positions[None, :, :] + offsets[:, None, :]).reshape(-1, dim)
+    radii = np.tile(tile.radii, len(offsets))
+    scene = bed_scene(dim, side * copies)
+    rest = scene.replace(**{"dynamics.rotations": False, "material.damping": 0.5,
+                            "forces.drag": max(10.0 * scene.forces.drag, 0.05)})
+    threads = available_cores() if threads is None else threads
+    state = simulate(x, np.zeros_like(x), radii, rest, relax_time, threads=threads)
+    n = radii.size
+    kind = "spheres" if dim == 3 else "discs"
+    return Bed(f"{dim}D {n} {kind}", scene, state.positions, np.zeros_like(x),
+               _zero_spins(n, dim), radii)
+
+
+def time_run(bed: Bed, scene: Scene, steps: int, threads: int = 1) -> dict[str, Any]:
+    """Time ``steps`` steps of :func:`pypack.simulate` from the bed's state (one run).
+
+    Returns
+    -------
+    dict
+        ``wall_time_s`` (the compiled call only), ``particle_steps``, ``rebuilds``,
+        ``mps`` (million particle-steps per second).
+    """
+    dt = float(scene.dynamics.dt)
+    state = simulate(bed.positions, bed.velocities, bed.radii, scene, steps * dt,
+                     spins=bed.spins, threads=threads)
+    info = state.info
+    return {"wall_time_s": info["wall_time_s"], "particle_steps": info["particle_steps"],
+            "rebuilds": info["rebuilds"],
+            "mps": info["particle_steps"] / info["wall_time_s"] / 1e6}
+
+
+@dataclass(frozen=True)
+class _Case:
+    """One timed configuration."""
+
+    key: str
+    bed: Bed
+    scene: Scene
+    steps: int
+    threads: int
+
+
+def _median_runs(cases: Sequence[_Case], repeats: int,
+                 progress: bool) -> dict[str, list[dict[str, Any]]]:
+    """Run all cases ``repeats`` times, interleaved; the runs of each case by key."""
+    runs: dict[str, list[dict[str, Any]]] = {c.key: [] for c in cases}
+    for rep in range(repeats):
+        for case in cases:
+            runs[case.key].append(time_run(case.bed, case.scene, case.steps, case.threads))
+            if progress:
+                last = runs[case.key][-1]
+                print(f"  [{rep + 1}/{repeats}] {case.key:<24} {last['mps']:7.2f} M/s",
+                      file=sys.stderr, flush=True)
+    return runs
+
+
+def _row(group: str, case: str, c: _Case, runs: list[dict[str, Any]],
+         base: float | None, note: str = "") -> dict[str, Any]:
+    speeds = [r["mps"] for r in runs]
+    mps = statistics.median(speeds)
+    return {
+        "group": group, "case": case, "dim": c.bed.dim, "n": c.bed.n, "steps": c.steps,
+        "threads": c.threads, "mps": mps, "ns_per_particle_step": 1e3 / mps,
+        "ratio": mps / base if base else 1.0, "runs_mps": speeds,
+        "rebuilds": int(statistics.median(r["rebuilds"] for r in runs)), "note": note,
+    }
+
+
+def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> list[dict]:
+    """Measure the core's throughput on settled beds (see the module docstring).
+
+    Parameters
+    ----------
+    quick : bool
+        Fewer steps and smaller scaling beds (about 30 s instead of a few minutes).
+    repeats : int
+        Runs per case; each figure is their median.
+    progress : bool
+        Print each run to stderr as it finishes.
+
+    Returns
+    -------
+    list of dict
+        One row per figure: ``group`` ("3D bed", "2D bed", "physics", "scaling"),
+        ``case``, ``dim``, ``n``, ``steps``, ``threads``, ``mps`` (million
+        particle-steps per second, median), ``ns_per_particle_step``, ``ratio`` (speed
+        against the group's baseline, the first row of the group; in "scaling" the
+        cost per particle-step against the smallest bed's, 1 = flat), ``runs_mps``,
+        ``rebuilds`` (neighbour-list builds per run, median) and ``note``.
+    """
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    t0 = time.perf_counter()
+    say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda m: None)
+    steps3, steps2 = (300, 1000) if quick else (2000, 5000)
+    say("building the 3D bed (example 5.3) ...")
+    bed3 = build_bed(3)
+    say(f"  {bed3.label} in {time.perf_counter() - t0:.1f} s")
+    say("building the 2D bed (example 5.1) ...")
+    bed2 = build_bed(2)
+    say("building the scaling beds ...")
+    tile = build_bed(3, lateral=TILE_SIZE)
+    tiles = (1, 2, 4) if quick else (1, 3, 11)
+    scaling = [tile_bed(tile, k) for k in tiles]
+    scale_steps = [max(100, min(2000, int(2.4e6 / b.n) if quick else int(5e7 / b.n)))
+                   for b in scaling]
+    say(f"  beds ready after {time.perf_counter() - t0:.1f} s")
+
+    s3, s2 = bed3.scene, bed2.scene
+    r3 = bed3.scene.particles.radius
+    norot3 = s3.replace(**{"dynamics.rotations": False})
+    norot2 = s2.replace(**{"dynamics.rotations": False})
+    cases = [
+        _Case("3d-rot-1", bed3, s3, steps3, 1), _Case("3d-norot-1", bed3, norot3, steps3, 1),
+        _Case("3d-rot-2", bed3, s3, steps3, 2), _Case("3d-norot-2", bed3, norot3, steps3, 2),
+        _Case("3d-mu0-1", bed3, s3.replace(**{"material.friction": 0.0}), steps3, 1),
+        _Case("3d-nodrag-1", bed3, s3.replace(**{"forces.drag": 0.0}), steps3, 1),
+        _Case("3d-near-1", bed3, s3.replace(**{
+            "forces.nearfield": {"alpha1": NEARFIELD_ALPHA1, "beta1": NEARFIELD_BETA1,
+                                 "cutoff": NEARFIELD_CUTOFF_RADII * r3}}), steps3, 1),
+        _Case("2d-rot-1", bed2, s2, steps2, 1), _Case("2d-norot-1", bed2, norot2, steps2, 1),
+        _Case("2d-rot-2", bed2, s2, steps2, 2), _Case("2d-norot-2", bed2, norot2, steps2, 2),
+    ]
+    cases += [_Case(f"scale-{b.n}", b, b.scene, st, 1)
+              for b, st in zip(scaling, scale_steps, strict=True)]
+    runs = _median_runs(cases, repeats, progress)
+    by_key = {c.key: c for c in cases}
+
+    def speed(key: str) -> float:
+        return statistics.median(r["mps"] for r in runs[key])
+
+    rows: list[dict[str, Any]] = []
+    for dim, bed in ((3, bed3), (2, bed2)):
+        group = f"{dim}D bed"
+        base = speed(f"{dim}d-rot-1")
+        for key, case in ((f"{dim}d-rot-1", "rotations on, 1 thread"),
+                          (f"{dim}d-norot-1", "rotations off, 1 thread"),
+                          (f"{dim}d-rot-2", "rotations on, 2 threads"),
+                          (f"{dim}d-norot-2", "rotations off, 2 threads")):
+            rows.append(_row(group, case, by_key[key], runs[key], base))
+    base = speed("3d-rot-1")
+    near = f"alpha1 = {NEARFIELD_ALPHA1:g}, beta1 = {NEARFIELD_BETA1:g}, cutoff = " \
+           f"{NEARFIELD_CUTOFF_RADII:g} r"
+    for key, case, omits in (("3d-rot-1", "all on (rotations, friction, drag)", None),
+                             ("3d-mu0-1", "friction off (mu = 0)", True),
+                             ("3d-nodrag-1", "drag off", True),
+                             ("3d-norot-1", "rotations off", True),
+                             ("3d-near-1", "near-field on", False)):
+        row = _row("physics", case, by_key[key], runs[key], base)
+        if omits is True:
+            row["note"] = "faster" if row["ratio"] > 1.0 else "NOT faster"
+        elif omits is False:
+            row["note"] = f"{near}; costs {1.0 / row['ratio'] - 1.0:+.0%}"
+        rows.append(row)
+    base_ns = None
+    for b in scaling:
+        key = f"scale-{b.n}"
+        row = _row("scaling", "3D bed, rotations on, 1 thread", by_key[key], runs[key], None,
+                   note=f"{b.scene.domain.length:.2f} m x {b.scene.domain.width:.2f} m")
+        base_ns = base_ns or row["ns_per_particle_step"]
+        row["ratio"] = row["ns_per_particle_step"] / base_ns
+        rows.append(row)
+    say(f"benchmark done in {time.perf_counter() - t0:.1f} s")
+    return rows
+
+
+def format_table(rows: Sequence[dict[str, Any]]) -> str:
+    """The rows of :func:`run_bench` as a markdown table.
+
+    The ratio column is the speed against the first row of each group; in the scaling
+    group it is the cost per particle-step against the smallest bed's (flat = 1.00).
+    """
+    head = ("| group | case | N | steps | threads | M particle-steps/s | ns / particle-step "
+            "| ratio | runs (M/s) | rebuilds | note |")
+    lines = [head, "|" + "---|" * 11]
+    for r in rows:
+        runs = ", ".join(f"{s:.2f}" for s in r["runs_mps"])
+        lines.append(
+            f"| {r['group']} | {r['case']} | {r['n']} | {r['steps']} | {r['threads']} "
+            f"| {r['mps']:.2f} | {r['ns_per_particle_step']:.0f} | {r['ratio']:.2f} "
+            f"| {runs} | {r['rebuilds']} | {r['note']} |")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: ``python -m pypack.bench [--quick] [--repeats N]``."""
+    parser = argparse.ArgumentParser(
+        prog="pypack bench", description="Throughput of the compiled core, particle-steps/s.")
+    parser.add_argument("--quick", action="store_true",
+                        help="fewer steps and smaller scaling beds (about 30 s)")
+    parser.add_argument("--repeats", type=int, default=3, help="runs per case (median)")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    rows = run_bench(quick=args.quick, repeats=args.repeats, progress=not args.quiet)
+    print(f"Machine: {format_machine()}")
+    print(f"pypack bench{' --quick' if args.quick else ''}, median of {args.repeats} runs, "
+          f"{time.perf_counter() - t0:.0f} s in all\n")
+    print(format_table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

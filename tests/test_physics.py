@@ -311,7 +311,7 @@ def _run_gas(integrator: str, duration: float) -> tuple[float, float, pypack.Sta
     box = 0.15
     x, v = _gas(box=box)
     scene = make_scene(3, xi=0.0, mu=0.0, g=0.0, dt=GAS_TC / 50.0, length=box,
-                       integrator=integrator, max_overlap=0.5)
+                       integrator=integrator)
     e0 = _total_energy(x, v, box)
     state = pypack.simulate(x, v, np.full(len(x), R), scene, duration)
     return e0, _total_energy(state.positions, state.velocities, box), state
@@ -417,10 +417,10 @@ def test_sliding_sphere_without_rotations_stops(dim: int) -> None:
 def _cluster(dim: int, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A dense cluster of polydisperse spheres at the domain centre, converging."""
     rng = np.random.default_rng(seed)
-    radii = rng.uniform(0.6 * R, 1.4 * R, n)
+    radii = rng.uniform(0.6 * R, 1.2 * R, n)
     side = int(math.ceil(n ** (1.0 / dim)))
     grid = np.stack(np.meshgrid(*[np.arange(side)] * dim, indexing="ij"), -1).reshape(-1, dim)
-    x = 0.5 + (grid[:n] - (side - 1) / 2.0) * 2.5 * R + rng.uniform(-0.1, 0.1, (n, dim)) * R
+    x = 0.5 + (grid[:n] - (side - 1) / 2.0) * 2.8 * R + rng.uniform(-0.1, 0.1, (n, dim)) * R
     v = -2.0 * (x - 0.5) + rng.normal(0.0, 0.3, (n, dim))
     return x, v, radii
 
