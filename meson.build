@@ -77,7 +77,12 @@ py.install_sources(
   'pypack/plot.py',
   'pypack/cli.py',
   'pypack/bench.py',
+  'pypack/study.py',
+  'pypack/paper.py',
+  'pypack/report.py',
   subdir: 'pypack',
 )
+
+py.install_sources('pypack/data/paper_tables.csv', subdir: 'pypack/data')
 
 subdir('tests/fortran')

@@ -503,15 +503,26 @@ def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> 
     return rows
 
 
-def format_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The rows of :func:`run_bench` as a markdown table.
+def format_table(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | None = None,
+                 *, with_machine: bool = True) -> str:
+    """The rows of :func:`run_bench` as a markdown table, under a line naming the machine.
 
     The ratio column is the speed against the first row of each group; in the scaling
     group it is the cost per particle-step against the smallest bed's (flat = 1.00).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        From :func:`run_bench`.
+    machine : dict, optional
+        From :func:`machine_info`; this machine's by default.
+    with_machine : bool
+        Start with the line ``Machine: ...``.
     """
+    lines = [f"Machine: {format_machine(machine)}", ""] if with_machine else []
     head = ("| group | case | N | steps | threads | M particle-steps/s | ns / particle-step "
             "| ratio | runs (M/s) | rebuilds | note |")
-    lines = [head, "|" + "---|" * 11]
+    lines += [head, "|" + "---|" * 11]
     for r in rows:
         runs = ", ".join(f"{s:.2f}" for s in r["runs_mps"])
         lines.append(
@@ -532,7 +543,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     rows = run_bench(quick=args.quick, repeats=args.repeats, progress=not args.quiet)
-    print(f"Machine: {format_machine()}")
     print(f"pypack bench{' --quick' if args.quick else ''}, median of {args.repeats} runs, "
           f"{time.perf_counter() - t0:.0f} s in all\n")
     print(format_table(rows))

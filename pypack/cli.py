@@ -6,6 +6,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+import numpy as np
+
 from .errors import PypackError
 
 
@@ -41,6 +43,34 @@ def _cmd_pack(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .study import run_study, summary
+
+    ds = run_study(args.study, args.output, workers=args.workers, scheduler=args.scheduler,
+                   resume=args.resume, threads=args.threads)
+    s = summary(ds)
+    total = float(ds.wall_time.sum())
+    print(f"wrote {args.output}: {int(ds.phi.size)} packs, {total:.1f} s of pack wall time "
+          f"in all")
+    dims = [d for d in ds.phi.dims if d != "pack"]
+    for idx in np.ndindex(*[ds.sizes[d] for d in dims]):
+        where = {d: ds[d].values[i].item() for d, i in zip(dims, idx, strict=True)}
+        cell = s.sel(**where)
+        label = ", ".join(f"{k}={v}" for k, v in where.items()) or "all"
+        print(f"  {label}: phi = {float(cell['mean']):.4f} ± {float(cell['std']):.4f} "
+              f"(CV {float(cell['cv']):.4f}), {float(cell['wall_time']):.1f} s per pack")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import write_report
+    from .study import open_study
+
+    for path in write_report(open_study(args.study), args.output):
+        print(f"wrote {path}")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import format_table, run_bench
 
@@ -72,6 +102,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=1, help="OpenMP threads (default 1)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_pack)
+
+    st = sub.add_parser("study", help="run a parameter study into one netCDF ensemble",
+                        description="Run every cell of a study TOML (packs per cell, sweeps) "
+                                    "as independent tasks; each finished pack is written at "
+                                    "once to OUT.parts/, so an interrupted study resumes.")
+    st.add_argument("study", help="study TOML file")
+    st.add_argument("-o", "--output", required=True, help="the ensemble netCDF file")
+    st.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    st.add_argument("--scheduler", help="Dask scheduler address (runs on that cluster)")
+    st.add_argument("--resume", action="store_true", help="keep finished packs, run the rest")
+    st.add_argument("--threads", type=int, default=1, help="OpenMP threads per pack")
+    st.set_defaults(func=_cmd_study)
+
+    rp = sub.add_parser("report", help="markdown tables and figures of a study",
+                        description="Write tables.md (like the paper's Tables 1-4, beside "
+                                    "the paper's values where a cell is a paper example), "
+                                    "phi.png and snapshots.png.")
+    rp.add_argument("study", help="study netCDF file written by 'pypack study'")
+    rp.add_argument("-o", "--output", default="report", help="output folder (default report/)")
+    rp.set_defaults(func=_cmd_report)
 
     b = sub.add_parser("bench", help="throughput in particle-steps per second",
                        description="Measure particle-steps per second on settled 2D and 3D "

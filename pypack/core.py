@@ -241,6 +241,8 @@ def rsa_layer(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: floa
         raise RSASaturationError(
             f"layers.density = {scene.layers.density:g} is not reachable by random sequential "
             f"addition: {scene.layers.max_tries} consecutive tries found no free place after "
-            f"{n_new} particles; RSA saturates near {sat}, use a lower layers.density")
+            f"{n_new} particles; RSA saturates near {sat} in bulk, lower in a slab only "
+            f"{(z_hi - z_lo) / (2 * p.r_max):.1f} largest diameters thick (layers.thickness) "
+            "and near walls; use a lower layers.density or a thicker layer")
     raise_for_status(int(status), scene, 0.0, 0, 0.0)
     return np.ascontiguousarray(x_new[:, :n_new].T), r_new[:n_new].copy(), int(tries)

@@ -74,8 +74,10 @@ def plot_pack(pack: Any, ax: Any = None, color_by: str = "radius", title: str | 
         _frame(ax, length, hd, top, "x (m)", "y (m)")
     else:
         order = np.argsort(-pack.positions[:, 1])          # far (large y) first
-        depth = pack.positions[order, 1] / float(scene.domain.width)
-        colours = plt.get_cmap("Greys_r")(0.25 + 0.7 * (1.0 - depth))
+        # Shade by depth over the first few diameters: the front row light, spheres seen
+        # through its gaps darker.
+        depth = np.clip(pack.positions[order, 1] / (6.0 * float(pack.radii.max())), 0.0, 1.0)
+        colours = plt.get_cmap("Greys_r")(0.2 + 0.75 * (1.0 - depth))
         _discs(ax, pack.positions[order][:, [0, 2]], pack.radii[order], colours, lw=0.1)
         _frame(ax, length, hd, top, "x (m)", "z (m)")
     phi = getattr(pack, "phi", float("nan"))

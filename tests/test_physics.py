@@ -411,6 +411,79 @@ def test_sliding_sphere_without_rotations_stops(dim: int) -> None:
 
 
 # --------------------------------------------------------------------------------------
+# Body and field forces (closed-form free motion)
+# --------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("dim", [3, 2])
+def test_free_fall_under_gravity(dim: int) -> None:
+    """No contact, no drag: after n steps of Algorithm 2, v = -g t exactly and the drop
+    is g dt^2 n (n + 1) / 2 (= g t^2 / 2 + g t dt / 2), both to 1e-12 relative."""
+    g, dt, n = 9.81, 1.0e-4, 1000
+    scene = make_scene(dim, g=g, dt=dt)
+    x = np.zeros((1, dim)) + 0.5
+    x[0, -1] = 0.9
+    state = pypack.simulate(x, np.zeros((1, dim)), [R], scene, n * dt)
+    assert state.velocities[0, -1] == pytest.approx(-g * n * dt, rel=1e-12)
+    assert 0.9 - state.positions[0, -1] == pytest.approx(g * dt**2 * n * (n + 1) / 2.0,
+                                                         rel=1e-12)
+
+
+@pytest.mark.parametrize("dim", [3, 2])
+def test_linear_drag_relaxes_to_fluid_velocity(dim: int) -> None:
+    """Drag -c (v - v_f) alone, c = 0.005 N s/m: v(t) - v_f = (v0 - v_f) exp(-c t / m)
+    (m the sphere mass, tau = 0.84 s) within 1e-3 relative at t = 0.5 s, dt = 1e-4."""
+    c, dt, t = 0.005, 1.0e-4, 0.5
+    vf = [0.1, -0.05, 0.02][:dim]
+    scene = pypack.Scene.from_dict({
+        "domain": {"dimension": dim, "length": 1.0, "height": 1.0,
+                   **({"width": 1.0} if dim == 3 else {})},
+        "particles": {"density": RHO, "radius": R},
+        "material": {"damping": 0.0, "friction": 0.0},
+        "forces": {"gravity": 0.0, "drag": c, "fluid_velocity": vf},
+        "dynamics": {"dt": dt},
+    })
+    v0 = np.array([[0.3, 0.2, -0.1][:dim]])
+    state = pypack.simulate(np.zeros((1, dim)) + 0.5, v0, [R], scene, t)
+    expected = np.array(vf) + (v0[0] - np.array(vf)) * math.exp(-c * t / MASS)
+    assert np.allclose(state.velocities[0], expected, rtol=1e-3, atol=0.0)
+
+
+def test_nearfield_force_law_and_cutoff() -> None:
+    """Eq. 5 between two spheres 0.05 m apart (not touching), alpha1 = 2e-4 N m^2,
+    beta1 = 2, alpha2 = 1e-7 N m^4, beta2 = 4: after one step each velocity is
+    dt (alpha1 d^-2 - alpha2 d^-4) / m towards the other (alpha1 attracts), and
+    equal and opposite; with the cut-off below d nothing acts."""
+    d, dt = 0.05, 1.0e-4
+    a1, b1, a2, b2 = 2.0e-4, 2.0, 1.0e-7, 4.0
+    x = [[0.5 - d / 2, 0.5, 0.5], [0.5 + d / 2, 0.5, 0.5]]
+    v = np.zeros((2, 3))
+
+    def run(cutoff: float) -> np.ndarray:
+        scene = make_scene(3, dt=dt).replace(**{
+            "forces.nearfield": {"alpha1": a1, "beta1": b1, "alpha2": a2, "beta2": b2,
+                                 "cutoff": cutoff}})
+        return pypack.simulate(x, v, [R, R], scene, dt).velocities
+
+    fmag = a1 * d**-b1 - a2 * d**-b2          # 0.08 - 0.016 = 0.064 N, attractive
+    vel = run(0.1)
+    assert vel[0, 0] == pytest.approx(dt * fmag / MASS, rel=1e-12)
+    assert vel[1, 0] == pytest.approx(-dt * fmag / MASS, rel=1e-12)
+    assert np.all(vel[:, 1:] == 0.0)
+    assert np.all(run(0.04) == 0.0)
+
+
+def test_kinetic_energy_record_matches_state() -> None:
+    """info["kinetic_energy"][-1] equals 1/2 sum m v^2 + 1/5 sum m r^2 |omega|^2 of the
+    returned state (translational plus rotational, j = 2/5 m r^2), to 1e-12."""
+    x, v = _sliding_start(3)
+    scene = make_scene(3, xi=0.3, mu=MU_ROLL, g=G_ROLL, dt=1.0e-5, rotations=True)
+    state = pypack.simulate(x, v, [R], scene, 0.05)
+    ke = 0.5 * MASS * np.sum(state.velocities**2) + 0.2 * MASS * R**2 * np.sum(state.spins**2)
+    assert state.info["kinetic_energy_steps"][-1] == state.info["steps"]
+    assert state.info["kinetic_energy"][-1] == pytest.approx(ke, rel=1e-12)
+
+
+# --------------------------------------------------------------------------------------
 # Conservation laws of the pair forces
 # --------------------------------------------------------------------------------------
 
@@ -538,25 +611,53 @@ def test_too_large_step_raises_unstable_step_error() -> None:
     assert any(abs(s - step) <= 1e-3 * step for s in numbers), (msg, step)
 
 
-def test_threads_agree_to_round_off() -> None:
-    """A dense bed of 600 polydisperse spheres (more than the 256-particle OpenMP chunk)
-    settling with gravity, friction, damping and rotations: threads = 2 and threads = 1
-    give positions, velocities and spins equal to 1e-10 relative."""
+def _dense_bed() -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """600 spheres (r in [0.985, 1] R) on a 10 x 10 x 6 lattice of spacing 1.98 R with
+    a little jitter: about 1100 initial contacts; random velocities of 0.05 m/s."""
     rng = np.random.default_rng(7)
     nx, ny, nz = 10, 10, 6
     grid = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"),
                     -1).reshape(-1, 3)
-    radii = rng.uniform(0.9 * R, 1.0 * R, len(grid))
-    x = (grid + 0.5) * 2.0 * R * 0.99 + rng.uniform(-0.02, 0.02, grid.shape) * R
-    x[:, 2] = grid[:, 2] * 2.0 * R * 0.99 + R
+    radii = rng.uniform(0.985 * R, 1.0 * R, len(grid))
+    spacing = 1.98 * R
+    x = 1.02 * R + grid * spacing + rng.uniform(-0.01, 0.01, grid.shape) * R
     v = rng.normal(0.0, 0.05, x.shape)
-    scene = make_scene(3, xi=0.1, mu=0.2, g=2.0, dt=2.0e-5, rotations=True,
-                       length=nx * 2.0 * R)
-    one = pypack.simulate(x, v, radii, scene, 300 * 2.0e-5, threads=1)
-    two = pypack.simulate(x, v, radii, scene, 300 * 2.0e-5, threads=2)
-    assert two.info["threads"] == 2 and one.info["steps"] == two.info["steps"] == 300
-    for a, b in ((one.positions, two.positions), (one.velocities, two.velocities),
-                 (one.spins, two.spins)):
+    length = 2.04 * R + (nx - 1) * spacing
+    return x, v, radii, length
+
+
+def _compare_threads(scene: pypack.Scene, steps: int) -> tuple[pypack.State, pypack.State]:
+    x, v, radii, _ = _dense_bed()
+    assert len(pypack.neighbour_pairs(x, radii)) > 1000          # dense: many contacts
+    one = pypack.simulate(x, v, radii, scene, steps * scene.dynamics.dt, threads=1)
+    two = pypack.simulate(x, v, radii, scene, steps * scene.dynamics.dt, threads=2)
+    assert two.info["threads"] == 2 and one.info["steps"] == two.info["steps"] == steps
+    pairs = [(one.positions, two.positions), (one.velocities, two.velocities)]
+    if one.spins is not None:
+        pairs.append((one.spins, two.spins))
+    for a, b in pairs:
         assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(a))
-    # the bed really interacted: velocities changed by more than gravity alone would
-    assert np.max(np.abs(one.velocities - v - [0, 0, -2.0 * 300 * 2e-5])) > 1e-3
+    # the bed really interacted: velocities changed by far more than gravity alone
+    assert np.max(np.abs(one.velocities - v)) > 0.1
+    return one, two
+
+
+def test_threads_agree_to_round_off_frictionless_bed() -> None:
+    """Dense bed of 600 spheres (more than the 256-particle OpenMP chunk, so both threads
+    work), gravity, xi = 0.1, mu = 0, rotations on, 500 steps: threads = 2 and
+    threads = 1 give positions and velocities equal to 1e-10 relative."""
+    x, v, radii, length = _dense_bed()
+    scene = make_scene(3, xi=0.1, mu=0.0, g=2.0, dt=1.0e-5, rotations=True, length=length)
+    _compare_threads(scene, 500)
+
+
+def test_threads_agree_to_round_off_frictional_bed() -> None:
+    """The same bed with mu = 0.2 and rotations on (moments in the threaded pair loop):
+    positions, velocities and spins equal to 1e-10 relative after 25 steps. The horizon
+    is short on purpose: with continuous-sliding friction, near-stick contacts amplify
+    round-off by ~1e5 per 70 steps in this bed (so after 300 steps even two threads = 2
+    runs differ at 1e-4); a threading error would show at O(1) on the first step."""
+    x, v, radii, length = _dense_bed()
+    scene = make_scene(3, xi=0.1, mu=0.2, g=2.0, dt=1.0e-5, rotations=True, length=length)
+    one, _ = _compare_threads(scene, 25)
+    assert np.max(np.abs(one.spins)) > 1.0                  # friction produced moments
