@@ -2,7 +2,8 @@ project('pypack', 'c', 'fortran',
   version: '0.1.0',
   license: 'MIT',
   meson_version: '>= 1.1.0',
-  default_options: ['buildtype=release', 'b_ndebug=if-release', 'warning_level=1'],
+  default_options: ['buildtype=release', 'b_ndebug=if-release', 'warning_level=1',
+                   'b_lto=true'],
 )
 
 py = import('python').find_installation(pure: false)
@@ -28,18 +29,27 @@ incdir_f2py = run_command(py,
   check: true).stdout().strip()
 inc_np = include_directories(incdir_numpy, incdir_f2py)
 
-# The Fortran core, listed in module dependency order; one static library serves the
-# extension and the Fortran unit tests.
+# The settling loop is one body (fortran/pypack_integrate.inc) compiled once per
+# dimension; meson does not track Fortran include files, so each module is expanded from
+# its wrapper at build time with both files as tracked inputs.
+integrate_sources = []
+foreach d : ['2d', '3d']
+  integrate_sources += custom_target('pypack_integrate_' + d,
+    input: ['fortran/pypack_integrate_' + d + '.f90.in', 'fortran/pypack_integrate.inc'],
+    output: 'pypack_integrate_' + d + '.f90',
+    command: [py, files('fortran/expand_include.py'), '@INPUT0@', '@OUTPUT@'],
+  )
+endforeach
+
+# The Fortran core; one static library serves the extension and the Fortran unit tests.
 core_sources = files(
   'fortran/pypack_kinds.f90',
   'fortran/pypack_params.f90',
   'fortran/pypack_contact.f90',
   'fortran/pypack_cells.f90',
-  'fortran/pypack_integrate_2d.f90',
-  'fortran/pypack_integrate_3d.f90',
   'fortran/pypack_random.f90',
   'fortran/pypack_rsa.f90',
-)
+) + integrate_sources
 core_lib = static_library('pypack_core', core_sources,
   dependencies: omp_dep,
   pic: true,

@@ -17,7 +17,8 @@
     real(dp), intent(out) :: ke(:)
     integer, intent(out) :: ke_step(:)
 
-    real(dp), allocatable :: f(:, :), tq(:, :), mass(:), inv_m(:), inv_j(:), xref(:, :)
+    real(dp), allocatable :: f(:, :), tq(:, :), mass(:), inv_m(:), inv_j(:), inv_r(:), xref(:, :)
+    real(dp), allocatable :: pair_k(:), pair_d(:)   ! per listed pair: Hertz stiffness, damping
     type(cell_grid) :: grid
     type(neighbour_list) :: nl
     real(dp) :: reach, half_skin2, step_overlap, drift, energy
@@ -32,9 +33,10 @@
     ke_step = 0
     if (n == 0 .or. nsteps <= 0) return
 
-    allocate(mass(n), inv_m(n), xref(nd, n), f(nd, n))
+    allocate(mass(n), inv_m(n), inv_r(n), xref(nd, n), f(nd, n))
     mass = p%density * (4.0_dp / 3.0_dp) * pi * r**3
     inv_m = 1.0_dp / mass
+    inv_r = 1.0_dp / r
     if (p%rotations) then
       allocate(tq(ns, n), inv_j(n))
       inv_j = 1.0_dp / (0.4_dp * mass * r**2)     ! sphere: j = (2/5) m r^2 (SPEC 2)
@@ -51,7 +53,7 @@
     isample = 1
     next_sample = sample_step(1)
     do step = 1, nsteps
-      call compute_forces(p, n, x, v, w, r, mass, nl, f, tq, step_overlap)
+      call compute_forces(p, n, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, step_overlap)
       max_overlap = max(max_overlap, step_overlap)
       if (step_overlap > p%max_overlap) then
         status = status_overlap
@@ -103,6 +105,7 @@
       call grid_build(grid, x, reach, stat)
       if (stat /= status_ok) return
       call neighbour_list_build(nl, grid, x, r, p%cutoff, p%skin)
+      call pair_coefficients(p, n, r, mass, nl, pair_k, pair_d)
       xref = x
       nrebuilds = nrebuilds + 1
     end subroutine rebuild
@@ -111,98 +114,190 @@
   !> Total force and moment on every particle: gravity, drag, pair contacts from the
   !> half list (Newton's third law), near-field pairs, walls. step_overlap returns the
   !> largest delta / min(r_i, r_j) of this step.
-  subroutine compute_forces(p, n, x, v, w, r, mass, nl, f, tq, step_overlap)
+  subroutine compute_forces(p, n, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, &
+                            step_overlap)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n
-    real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n)
+    real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
     type(neighbour_list), intent(in) :: nl
+    real(dp), intent(in) :: pair_k(:), pair_d(:)
     real(dp), intent(inout) :: f(:, :), tq(:, :)
     real(dp), intent(out) :: step_overlap
-    integer :: i, j, k, axis
-    real(dp) :: dx(nd), nvec(nd), d2, d, rs, delta, rstar, mstar, fvec(nd), mvec(ns), &
-                wi(ns), wj(ns), zero_spin(ns), rc2, fnear, gap, side
-    real(dp) :: wall_normal(nd)
+    integer :: i
 
-    zero_spin = 0.0_dp
-    rc2 = p%cutoff**2
-    do i = 1, n
-      f(:, i) = 0.0_dp
-      f(nd, i) = -mass(i) * p%gravity                          ! jamming force, -z / -y
-      if (p%use_drag) f(:, i) = f(:, i) - p%drag * (v(:, i) - p%vfluid(1:nd))
-    end do
+    if (p%use_drag) then
+      do i = 1, n
+        f(:, i) = -p%drag * (v(:, i) - p%vfluid(1:nd))          ! drag -c (v - v_fluid)
+      end do
+    else
+      f = 0.0_dp
+    end if
+    f(nd, :) = f(nd, :) - mass * p%gravity                      ! jamming force, -z / -y
     if (p%rotations) tq = 0.0_dp
     step_overlap = 0.0_dp
-    wi = 0.0_dp
-    wj = 0.0_dp
 
-    !$omp parallel do if(p%nthreads > 1) num_threads(p%nthreads) schedule(dynamic, 256) &
-    !$omp   default(shared) private(i, j, k, dx, nvec, d2, d, rs, delta, rstar, mstar, &
-    !$omp   fvec, mvec, wi, wj, fnear) reduction(+:f, tq) reduction(max:step_overlap)
+    ! Pair rows in parallel only with several threads: one thread runs the plain loop,
+    ! without the reduction copies of f and tq. Forces agree with the serial ones to
+    ! round-off (only the summation order differs); the static schedule fixes that order
+    ! for a given thread count, so a seed gives the same pack run after run.
+    if (p%nthreads > 1) then
+      !$omp parallel do num_threads(p%nthreads) schedule(static) default(shared) &
+      !$omp   private(i) reduction(+:f, tq) reduction(max:step_overlap)
+      do i = 1, n
+        call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, f, tq, &
+                      step_overlap)
+      end do
+      !$omp end parallel do
+    else
+      do i = 1, n
+        call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, f, tq, &
+                      step_overlap)
+      end do
+    end if
+
+    call wall_contacts(p, n, x, v, w, r, mass, inv_r, f, tq, step_overlap)
+  end subroutine compute_forces
+
+  !> Rigid walls: x_k = 0 and x_k = box(k) on the lateral axes, the floor x_nd = 0, no
+  !> lid. Same law as a pair with r* = r_i, m* = m_i and the wall's E* (SPEC 2).
+  subroutine wall_contacts(p, n, x, v, w, r, mass, inv_r, f, tq, step_overlap)
+    type(settle_params), intent(in) :: p
+    integer, intent(in) :: n
+    real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
+    real(dp), intent(inout) :: f(:, :), tq(:, :), step_overlap
+    integer :: i, axis
+    do i = 1, n
+      if (x(nd, i) < r(i)) call wall_contact(i, nd, -1.0_dp, r(i) - x(nd, i))
+      do axis = 1, nd - 1
+        if (x(axis, i) < r(i)) call wall_contact(i, axis, -1.0_dp, r(i) - x(axis, i))
+        if (x(axis, i) > p%box(axis) - r(i)) &
+          call wall_contact(i, axis, 1.0_dp, x(axis, i) + r(i) - p%box(axis))
+      end do
+    end do
+
+  contains
+
+    !> Contact of particle i with the wall normal to axis on the given side (-1: at 0).
+    subroutine wall_contact(i, axis, side, delta)
+      integer, intent(in) :: i, axis
+      real(dp), intent(in) :: side, delta
+      real(dp) :: wall_normal(nd), fvec(nd), mvec(ns), wi(ns), zero_spin(ns)
+      step_overlap = max(step_overlap, delta * inv_r(i))
+      wall_normal = 0.0_dp
+      wall_normal(axis) = side                                  ! from the particle to the wall
+      wi = 0.0_dp
+      zero_spin = 0.0_dp
+      if (p%rotations) wi = w(:, i)
+      call contact_law(p, wall_normal, delta, r(i), mass(i), p%estar_wall, -v(:, i), &
+                       r(i), 0.0_dp, wi, zero_spin, fvec, mvec)
+      f(:, i) = f(:, i) + fvec
+      if (p%rotations) tq(:, i) = tq(:, i) + r(i) * mvec
+    end subroutine wall_contact
+  end subroutine wall_contacts
+
+  !> Hertz coefficients of every listed pair (SPEC 2, eq. 7 corrected), computed once
+  !> per list build: F_n = k delta^(3/2) + d delta^(1/4) d(delta)/dt with
+  !> k = (4/3) E* sqrt(r*) and d = 2 xi sqrt(2 sqrt(r*) E* m*).
+  subroutine pair_coefficients(p, n, r, mass, nl, pair_k, pair_d)
+    type(settle_params), intent(in) :: p
+    integer, intent(in) :: n
+    real(dp), intent(in) :: r(n), mass(n)
+    type(neighbour_list), intent(in) :: nl
+    real(dp), allocatable, intent(inout) :: pair_k(:), pair_d(:)
+    integer :: i, j, k
+    real(dp) :: rstar, mstar
+    if (allocated(pair_k)) then
+      if (size(pair_k) < nl%npairs) deallocate(pair_k, pair_d)
+    end if
+    if (.not. allocated(pair_k)) allocate(pair_k(max(1, nl%npairs)), pair_d(max(1, nl%npairs)))
     do i = 1, n
       do k = nl%start(i), nl%start(i + 1) - 1
         j = nl%items(k)
-        dx = x(:, j) - x(:, i)
-        d2 = sum(dx * dx)
-        rs = r(i) + r(j)
-        if (d2 < rs * rs) then
-          d = sqrt(d2)
-          nvec = dx / d
-          delta = rs - d                                        ! SPEC 2: delta > 0
-          step_overlap = max(step_overlap, delta / min(r(i), r(j)))
-          rstar = r(i) * r(j) / rs
-          mstar = mass(i) * mass(j) / (mass(i) + mass(j))
-          if (p%rotations) then
-            wi = w(:, i)
-            wj = w(:, j)
-          end if
-          call contact_law(p, nvec, delta, rstar, mstar, p%estar, v(:, j) - v(:, i), &
-                           r(i), r(j), wi, wj, fvec, mvec)
-          f(:, i) = f(:, i) + fvec
-          f(:, j) = f(:, j) - fvec
-          if (p%rotations) then                                 ! m = r^C x F_t (SPEC 2)
-            tq(:, i) = tq(:, i) + r(i) * mvec
-            tq(:, j) = tq(:, j) + r(j) * mvec
-          end if
-        end if
-        if (p%use_nearfield) then
-          if (d2 < rc2) then
-            d = sqrt(d2)
-            fnear = nearfield_force(d, p%alpha1, p%beta1, p%alpha2, p%beta2)
-            f(:, i) = f(:, i) + (fnear / d) * dx
-            f(:, j) = f(:, j) - (fnear / d) * dx
-          end if
-        end if
+        rstar = r(i) * r(j) / (r(i) + r(j))
+        mstar = mass(i) * mass(j) / (mass(i) + mass(j))
+        pair_k(k) = hertz_elastic(1.0_dp, p%estar, rstar)
+        pair_d(k) = hertz_damping(1.0_dp, p%estar, rstar, mstar, p%damping)
       end do
     end do
-    !$omp end parallel do
+  end subroutine pair_coefficients
 
-    ! Rigid walls: x_k = 0 and x_k = box(k) on the lateral axes, the floor x_nd = 0, no
-    ! lid. Same law with r* = r_i, m* = m_i, and the wall's E*, nu (SPEC 2).
-    do i = 1, n
-      do axis = 1, nd
-        do k = 1, 2
-          if (k == 1) then
-            gap = x(axis, i)
-            side = -1.0_dp
-          else
-            if (axis == nd) exit
-            gap = p%box(axis) - x(axis, i)
-            side = 1.0_dp
+  !> Forces of the pairs (i, j > i) in particle i's neighbour row: Hertz contacts with
+  !> damping (coefficients from pair_coefficients), sliding friction and its moments
+  !> (the law of contact_law, written out for the hot loop), and the near-field force
+  !> within its cut-off. The Fortran unit tests check both against hand-computed forces.
+  !> Explicit-shape dummies (w and tq assumed-size: untouched with rotations off) let
+  !> the compiler address them with unit stride.
+  subroutine pair_row(p, i, n, x, v, w, r, inv_r, start, items, pair_k, pair_d, f, tq, &
+                      step_overlap)
+    type(settle_params), intent(in) :: p
+    integer, intent(in) :: i, n
+    real(dp), intent(in) :: x(nd, n), v(nd, n), w(ns, *), r(n), inv_r(n)
+    integer, intent(in) :: start(n + 1), items(*)
+    real(dp), intent(in) :: pair_k(*), pair_d(*)
+    real(dp), intent(inout) :: f(nd, n), tq(ns, *), step_overlap
+    integer :: j, k
+    real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), nvec(nd), dv(nd), u(nd), fi(nd), fvec(nd), &
+                mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, sq, fn, speed2, fnear, rc2, &
+                overlap
+
+    ri = r(i)
+    xi = x(:, i)
+    vi = v(:, i)
+    fi = 0.0_dp
+    ti = 0.0_dp
+    wi = 0.0_dp
+    if (p%rotations) wi = ri * w(:, i)
+    rc2 = p%cutoff**2
+    overlap = step_overlap
+    do k = start(i), start(i + 1) - 1
+      j = items(k)
+      dx = x(:, j) - xi
+      d2 = sum(dx * dx)
+      rj = r(j)
+      rs = ri + rj
+      if (d2 < rs * rs) then
+        d = sqrt(d2)
+        nvec = dx * (1.0_dp / d)
+        delta = rs - d                                          ! SPEC 2: delta > 0
+        overlap = max(overlap, delta * max(inv_r(i), inv_r(j)))
+        dv = v(:, j) - vi
+        rate = -sum(dv * nvec)                                  ! d(delta)/dt
+        sq = sqrt(delta)
+        fn = max(0.0_dp, pair_k(k) * delta * sq + pair_d(k) * sqrt(sq) * rate)  ! >= 0
+        fvec = -fn * nvec
+        if (p%use_friction .and. fn > 0.0_dp) then
+          ! Tangential contact-point sliding velocity (SPEC 2):
+          ! (v_j - r_j w_j x n) - (v_i + r_i w_i x n), minus its normal part -rate n;
+          ! the spin terms are normal to n already.
+          u = dv + rate * nvec
+          if (p%rotations) u = u - spin_cross(rj * w(:, j) + wi, nvec)
+          speed2 = sum(u * u)
+          if (speed2 > tiny_slip**2) then
+            u = (p%friction * fn / sqrt(speed2)) * u            ! F_t = mu_d F_n tau
+            fvec = fvec + u
+            if (p%rotations) then                               ! m = r^C x F_t on i and j
+              mvec = wedge(nvec, u)
+              ti = ti + ri * mvec
+              tq(:, j) = tq(:, j) + rj * mvec
+            end if
           end if
-          delta = r(i) - gap
-          if (delta <= 0.0_dp) cycle
-          step_overlap = max(step_overlap, delta / r(i))
-          wall_normal = 0.0_dp
-          wall_normal(axis) = side                              ! from the particle to the wall
-          if (p%rotations) wi = w(:, i)
-          call contact_law(p, wall_normal, delta, r(i), mass(i), p%estar_wall, -v(:, i), &
-                           r(i), 0.0_dp, wi, zero_spin, fvec, mvec)
-          f(:, i) = f(:, i) + fvec
-          if (p%rotations) tq(:, i) = tq(:, i) + r(i) * mvec
-        end do
-      end do
+        end if
+        fi = fi + fvec
+        f(:, j) = f(:, j) - fvec
+      end if
+      if (p%use_nearfield) then
+        if (d2 < rc2) then
+          d = sqrt(d2)
+          fnear = nearfield_force(d, p%alpha1, p%beta1, p%alpha2, p%beta2) / d
+          fi = fi + fnear * dx
+          f(:, j) = f(:, j) - fnear * dx
+        end if
+      end if
     end do
-  end subroutine compute_forces
+    step_overlap = overlap
+    f(:, i) = f(:, i) + fi
+    if (p%rotations) tq(:, i) = tq(:, i) + ti
+  end subroutine pair_row
 
   !> Force on i of one contact (SPEC 2) and mvec = n x F_t, whose moments are
   !> r_i mvec on i and r_j mvec on j. dv = v_j - v_i; for a wall, r_j = 0 and w_j = 0.
@@ -212,7 +307,6 @@
     real(dp), intent(in) :: nvec(nd), delta, rstar, mstar, estar, dv(nd), ri, rj, wi(ns), wj(ns)
     real(dp), intent(out) :: fvec(nd), mvec(ns)
     real(dp) :: fn, u(nd), slip, speed
-    real(dp), parameter :: tiny_slip = 1.0e-12_dp              ! m/s: no direction below this
 
     fn = normal_force(delta, -dot_product(dv, nvec), estar, rstar, mstar, p%damping)
     fvec = -fn * nvec
@@ -228,33 +322,6 @@
     fvec = fvec + slip * u                                      ! F_t = mu_d F_n tau
     if (p%rotations) mvec = wedge(nvec, slip * u)
   end subroutine contact_law
-
-  !> omega x a: in 2D omega is the single component normal to the plane.
-  pure function spin_cross(omega, a) result(c)
-    real(dp), intent(in) :: omega(ns), a(nd)
-    real(dp) :: c(nd)
-    if (nd == 2) then
-      c(1) = -omega(1) * a(2)
-      c(2) = omega(1) * a(1)
-    else
-      c(1) = omega(2) * a(3) - omega(3) * a(2)
-      c(2) = omega(3) * a(1) - omega(1) * a(3)
-      c(3) = omega(1) * a(2) - omega(2) * a(1)
-    end if
-  end function spin_cross
-
-  !> a x b as a spin-space vector: the out-of-plane component in 2D.
-  pure function wedge(a, b) result(c)
-    real(dp), intent(in) :: a(nd), b(nd)
-    real(dp) :: c(ns)
-    if (nd == 2) then
-      c(1) = a(1) * b(2) - a(2) * b(1)
-    else
-      c(1) = a(2) * b(3) - a(3) * b(2)
-      c(2) = a(3) * b(1) - a(1) * b(3)
-      c(3) = a(1) * b(2) - a(2) * b(1)
-    end if
-  end function wedge
 
   !> One theta = 0 step (SPEC 3). Algorithm 2 advances x with v(t+dt); forward Euler
   !> with v(t). drift is the largest squared displacement since the last list build,

@@ -5,10 +5,12 @@ module pypack_params
   use pypack_kinds, only: dp
   implicit none
   private
-  public :: settle_params, integrator_algorithm2, integrator_forward_euler
+  public :: settle_params, integrator_algorithm2, integrator_forward_euler, tiny_slip
 
   integer, parameter :: integrator_algorithm2 = 0      !< SPEC 3: x(t+dt) = x(t) + dt v(t+dt)
   integer, parameter :: integrator_forward_euler = 1   !< SPEC 3: x(t+dt) = x(t) + dt v(t)
+  !> Sliding speeds below this (m/s) have no direction: no friction force (SPEC 2).
+  real(dp), parameter :: tiny_slip = 1.0e-12_dp
 
   type :: settle_params
     real(dp) :: box(3) = 0.0_dp          !< domain lengths (L, B) along the lateral axes, m

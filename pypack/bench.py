@@ -8,13 +8,14 @@
 
 and times fixed numbers of steps of :func:`pypack.simulate` on them: 1 and 2 threads
 with rotations on and off, the cost of each physics term on the 3D bed, and the cost
-per particle-step of 3D beds of about 1e3, 1e4 and 1e5 spheres (the same bed tiled
-laterally at fixed depth; it must stay flat, O(N)).
+per particle-step of 3D beds of 1e3, 8e3 and 1e5 spheres (the floor grows, the depth
+and the recipe stay, so the bed structure is the same; the cost must stay flat, O(N)).
 
-A bed is built from a jittered lattice of particles about half a diameter apart, which
-falls under ten times the scene's gravity with strong contact damping, then settles
-under the scene's own gravity and finally comes to rest with rotations off and extra
-drag (so that no surface sphere keeps rolling). Nothing is cached on disk.
+A bed is built from a jittered lattice of particles about half a diameter apart
+(:func:`lattice_gas`), which falls under ten times the scene's gravity with strong
+contact damping and then comes to rest under the scene's gravity with extra drag
+(:func:`settle_bed`): about 4.4 contacts per sphere, a few surface spheres still
+rolling. Nothing is cached on disk.
 
 Every figure is the median of ``repeats`` runs, and the runs of all cases are
 interleaved (case A, B, C, A, B, C, ...), so that a machine that slows down or speeds up
@@ -25,19 +26,19 @@ measured in the same run, because absolute speeds of a shared machine are noisy.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import statistics
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .core import simulate
-from .physics import masses
+from .core import neighbour_pairs, simulate
 from .scene import Scene
 
 #: Example 5.3 of the paper (SPEC section 5): 3D, congruent spheres r = 0.02 m.
@@ -64,8 +65,6 @@ AREAL_COUNT_3D = 8000.0
 LINEAR_COUNT_2D = 1320.0
 #: Lattice spacing of the initial gas, in radii (half a diameter of gap).
 LATTICE_SPACING = 2.5
-#: Lateral size of the tile of the scaling beds, m (about 890 spheres).
-TILE_SIZE = 1.0 / 3.0
 #: Near-field term of the cost table: a weak attraction alpha1 / d^2 (about 1e-3 of the
 #: weight at contact) with a cut-off of 2.5 radii.
 NEARFIELD_ALPHA1 = 1.0e-7
@@ -123,9 +122,14 @@ def machine_info() -> dict[str, Any]:
     dict
         ``cpu`` (model name from ``/proc/cpuinfo``), ``logical_cpus``, ``physical_cores``
         (distinct (physical id, core id) pairs; None where unknown), ``usable_cpus``
-        (this process's affinity), ``mhz``, ``platform``, ``python``, ``numpy``.
+        (this process's affinity), ``mhz``, ``platform``, ``python``, ``numpy``,
+        ``load_average`` (1 minute; other work on the machine makes the figures noisy).
     """
     cpu, mhz = platform.processor() or "unknown", None
+    try:
+        load: float | None = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        load = None
     cores: set[tuple[str, str]] = set()
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as fh:
@@ -152,6 +156,7 @@ def machine_info() -> dict[str, Any]:
         "cpu": cpu, "logical_cpus": os.cpu_count(), "physical_cores": len(cores) or None,
         "usable_cpus": available_cores(), "mhz": mhz, "platform": platform.platform(),
         "python": platform.python_version(), "numpy": np.__version__,
+        "load_average": load,
     }
 
 
@@ -160,9 +165,11 @@ def format_machine(info: dict[str, Any] | None = None) -> str:
     m = machine_info() if info is None else info
     cores = f"{m['physical_cores']} physical cores, " if m["physical_cores"] else ""
     mhz = f" at {m['mhz']:.0f} MHz" if m["mhz"] else ""
+    load = f"; load average {m['load_average']:.2f}" if m.get("load_average") is not None \
+        else ""
     return (f"{m['cpu']}{mhz}; {cores}{m['logical_cpus']} logical CPUs "
             f"({m['usable_cpus']} usable); {m['platform']}; Python {m['python']}, "
-            f"NumPy {m['numpy']}")
+            f"NumPy {m['numpy']}{load}")
 
 
 def bed_scene(dim: int, lateral: float | None = None) -> Scene:
@@ -233,14 +240,14 @@ def _zero_spins(n: int, dim: int) -> np.ndarray:
 
 
 def settle_bed(positions: np.ndarray, radii: np.ndarray, scene: Scene, *,
-               fall_time: float = 0.3, settle_time: float = 0.15, rest_time: float = 0.1,
+               fall_time: float = 0.4, rest_time: float = 0.4,
                threads: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Let particles fall into a dense bed and come to rest (not the paper's Algorithm 1).
 
-    Three stages of :func:`pypack.simulate`: ``fall_time`` under ten times the scene's
-    gravity with damping ratio 0.5; ``settle_time`` under the scene's gravity, same
-    damping; ``rest_time`` with rotations off and ten times the drag, which stops the
-    surface spheres that would otherwise keep rolling.
+    Two stages of :func:`pypack.simulate`, both with rotations on and damping ratio
+    max(xi, 0.5): ``fall_time`` under ten times the scene's gravity, then ``rest_time``
+    under the scene's gravity with ten times its drag (at least 0.05 N s/m), in which
+    the surface spheres roll into pockets and stop.
 
     Parameters
     ----------
@@ -249,31 +256,29 @@ def settle_bed(positions: np.ndarray, radii: np.ndarray, scene: Scene, *,
     radii : (N,) float64, m
     scene : Scene
         Material, forces and domain of the bed.
-    fall_time, settle_time, rest_time : float, s
+    fall_time, rest_time : float, s
     threads : int, optional
         OpenMP threads of the set-up runs (all usable cores by default).
 
     Returns
     -------
     positions, velocities, spins
-        (N, dim), (N, dim) and (N,) in 2D or (N, 3) in 3D; the spins are zero.
+        (N, dim), (N, dim) and (N,) in 2D or (N, 3) in 3D, the state at the end.
     """
     threads = available_cores() if threads is None else threads
     dim = positions.shape[1]
-    xi = max(scene.material.damping, 0.5)
-    fall = scene.replace(**{"material.damping": xi, "dynamics.rotations": True,
+    fall = scene.replace(**{"material.damping": max(scene.material.damping, 0.5),
+                            "dynamics.rotations": True,
                             "forces.gravity": 10.0 * scene.forces.gravity})
-    settle = fall.replace(**{"forces.gravity": scene.forces.gravity})
-    rest = settle.replace(**{"dynamics.rotations": False,
-                             "forces.drag": max(10.0 * scene.forces.drag, 0.05)})
+    rest = fall.replace(**{"forces.gravity": scene.forces.gravity,
+                           "forces.drag": max(10.0 * scene.forces.drag, 0.05)})
     x = positions
     v = np.zeros_like(x)
     w = _zero_spins(len(x), dim)
-    for stage, duration in ((fall, fall_time), (settle, settle_time), (rest, rest_time)):
+    for stage, duration in ((fall, fall_time), (rest, rest_time)):
         state = simulate(x, v, radii, stage, duration, spins=w, threads=threads)
-        x, v = state.positions, state.velocities
-        w = state.spins if state.spins is not None else _zero_spins(len(x), dim)
-    return x, v, _zero_spins(len(x), dim)
+        x, v, w = state.positions, state.velocities, state.spins
+    return x, v, w
 
 
 def build_bed(dim: int = 3, lateral: float = 1.0, n: int | None = None, seed: int = 2016,
@@ -310,44 +315,14 @@ def build_bed(dim: int = 3, lateral: float = 1.0, n: int | None = None, seed: in
     return Bed(f"{dim}D {n} {kind}", scene, x, v, w, radii)
 
 
-def tile_bed(tile: Bed, copies: int, *, relax_time: float = 0.02,
-             threads: int | None = None) -> Bed:
-    """A bed ``copies`` times wider along each lateral axis, at the same depth.
-
-    The tile is translated side by side (copies^2 tiles in 3D, copies in 2D); the inner
-    walls are removed and the seams relax for ``relax_time`` with rotations off.
-
-    Parameters
-    ----------
-    tile : Bed
-    copies : int
-        Tiles along each lateral axis (1 returns ``tile`` itself).
-    relax_time : float, s
-    threads : int, optional
-        OpenMP threads of the relaxation (all usable cores by default).
-
-    Returns
-    -------
-    Bed
-    """
-    if copies == 1:
-        return tile
-    dim = tile.dim
-    side = tile.scene.domain.length
-    grids = np.meshgrid(*([np.arange(copies)] * (dim - 1)), indexing="ij")
-    shifts = np.stack([g.ravel() for g in grids], axis=1) * side
-    offsets = np.concatenate([shifts, np.zeros((len(shifts), 1))], axis=1)
-    x = (tile.positions[None, :, :] + offsets[:, None, :]).reshape(-1, dim)
-    radii = np.tile(tile.radii, len(offsets))
-    scene = bed_scene(dim, side * copies)
-    rest = scene.replace(**{"dynamics.rotations": False, "material.damping": 0.5,
-                            "forces.drag": max(10.0 * scene.forces.drag, 0.05)})
-    threads = available_cores() if threads is None else threads
-    state = simulate(x, np.zeros_like(x), radii, rest, relax_time, threads=threads)
-    n = radii.size
-    kind = "spheres" if dim == 3 else "discs"
-    return Bed(f"{dim}D {n} {kind}", scene, state.positions, np.zeros_like(x),
-               _zero_spins(n, dim), radii)
+def contacts_per_particle(bed: Bed) -> float:
+    """Mean number of particle-particle contacts (overlap > 0) per particle of the bed."""
+    pairs = neighbour_pairs(bed.positions, bed.radii)
+    if len(pairs) == 0:
+        return 0.0
+    i, j = pairs[:, 0], pairs[:, 1]
+    dist = np.linalg.norm(bed.positions[j] - bed.positions[i], axis=1)
+    return 2.0 * float(np.count_nonzero(dist < bed.radii[i] + bed.radii[j])) / bed.n
 
 
 def time_run(bed: Bed, scene: Scene, steps: int, threads: int = 1) -> dict[str, Any]:
@@ -394,15 +369,21 @@ def _median_runs(cases: Sequence[_Case], repeats: int,
 
 
 def _row(group: str, case: str, c: _Case, runs: list[dict[str, Any]],
-         base: float | None, note: str = "") -> dict[str, Any]:
+         base: float | None, contacts: dict[int, float], note: str = "") -> dict[str, Any]:
     speeds = [r["mps"] for r in runs]
     mps = statistics.median(speeds)
     return {
         "group": group, "case": case, "dim": c.bed.dim, "n": c.bed.n, "steps": c.steps,
         "threads": c.threads, "mps": mps, "ns_per_particle_step": 1e3 / mps,
         "ratio": mps / base if base else 1.0, "runs_mps": speeds,
-        "rebuilds": int(statistics.median(r["rebuilds"] for r in runs)), "note": note,
+        "rebuilds": int(statistics.median(r["rebuilds"] for r in runs)),
+        "contacts": contacts[id(c.bed)], "note": note,
     }
+
+
+def scaling_sizes(quick: bool) -> tuple[int, ...]:
+    """Particles of the scaling beds (the 8 000-sphere bed of example 5.3 is one)."""
+    return (1000, 3000, 8000) if quick else (1000, 8000, 100_000)
 
 
 def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> list[dict]:
@@ -415,7 +396,7 @@ def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> 
     repeats : int
         Runs per case; each figure is their median.
     progress : bool
-        Print each run to stderr as it finishes.
+        Print what is being built and each run to stderr.
 
     Returns
     -------
@@ -423,27 +404,39 @@ def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> 
         One row per figure: ``group`` ("3D bed", "2D bed", "physics", "scaling"),
         ``case``, ``dim``, ``n``, ``steps``, ``threads``, ``mps`` (million
         particle-steps per second, median), ``ns_per_particle_step``, ``ratio`` (speed
-        against the group's baseline, the first row of the group; in "scaling" the
-        cost per particle-step against the smallest bed's, 1 = flat), ``runs_mps``,
-        ``rebuilds`` (neighbour-list builds per run, median) and ``note``.
+        against the group's baseline, its first row; in "scaling" the cost per
+        particle-step against the smallest bed's, 1 = flat), ``runs_mps`` (every run),
+        ``rebuilds`` (neighbour-list builds per run, median), ``contacts`` (contacts per
+        particle of the bed) and ``note``.
     """
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
     t0 = time.perf_counter()
-    say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda m: None)
+
+    def say(msg: str) -> None:
+        if progress:
+            print(msg, file=sys.stderr, flush=True)
+
+    load = machine_info()["load_average"]
+    if load is not None and load > 0.5:
+        say(f"note: the 1-minute load average is {load:.2f} before the benchmark; other "
+            "processes compete for the cores and the figures (2 threads most) will suffer")
     steps3, steps2 = (300, 1000) if quick else (2000, 5000)
-    say("building the 3D bed (example 5.3) ...")
+    say("building the 3D bed of example 5.3 ...")
     bed3 = build_bed(3)
-    say(f"  {bed3.label} in {time.perf_counter() - t0:.1f} s")
-    say("building the 2D bed (example 5.1) ...")
+    say(f"  {bed3.label}, {time.perf_counter() - t0:.1f} s")
+    say("building the 2D bed of example 5.1 ...")
     bed2 = build_bed(2)
-    say("building the scaling beds ...")
-    tile = build_bed(3, lateral=TILE_SIZE)
-    tiles = (1, 2, 4) if quick else (1, 3, 11)
-    scaling = [tile_bed(tile, k) for k in tiles]
-    scale_steps = [max(100, min(2000, int(2.4e6 / b.n) if quick else int(5e7 / b.n)))
-                   for b in scaling]
-    say(f"  beds ready after {time.perf_counter() - t0:.1f} s")
+    say(f"  {bed2.label}, {time.perf_counter() - t0:.1f} s")
+    scaling: list[Bed] = []
+    for n in scaling_sizes(quick):
+        if n == bed3.n:
+            scaling.append(bed3)
+            continue
+        say(f"building a 3D bed of {n} spheres ...")
+        scaling.append(build_bed(3, lateral=math.sqrt(n / AREAL_COUNT_3D), n=n))
+        say(f"  {time.perf_counter() - t0:.1f} s")
+    contacts = {id(b): contacts_per_particle(b) for b in (bed3, bed2, *scaling)}
 
     s3, s2 = bed3.scene, bed2.scene
     r3 = bed3.scene.particles.radius
@@ -460,8 +453,16 @@ def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> 
         _Case("2d-rot-1", bed2, s2, steps2, 1), _Case("2d-norot-1", bed2, norot2, steps2, 1),
         _Case("2d-rot-2", bed2, s2, steps2, 2), _Case("2d-norot-2", bed2, norot2, steps2, 2),
     ]
-    cases += [_Case(f"scale-{b.n}", b, b.scene, st, 1)
-              for b, st in zip(scaling, scale_steps, strict=True)]
+    budget = 2.4e6 if quick else 5.0e7      # particle-steps per run of a scaling bed
+    scale_keys = []
+    for b in scaling:
+        if b is bed3:
+            scale_keys.append("3d-rot-1")
+            continue
+        steps = int(min(2000 if quick else 5000, max(300 if quick else 500, budget / b.n)))
+        cases.append(_Case(f"scale-{b.n}", b, b.scene, steps, 1))
+        scale_keys.append(f"scale-{b.n}")
+    say(f"timing {len(cases)} cases x {repeats} runs ...")
     runs = _median_runs(cases, repeats, progress)
     by_key = {c.key: c for c in cases}
 
@@ -469,32 +470,32 @@ def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> 
         return statistics.median(r["mps"] for r in runs[key])
 
     rows: list[dict[str, Any]] = []
-    for dim, bed in ((3, bed3), (2, bed2)):
+    for dim in (3, 2):
         group = f"{dim}D bed"
         base = speed(f"{dim}d-rot-1")
         for key, case in ((f"{dim}d-rot-1", "rotations on, 1 thread"),
                           (f"{dim}d-norot-1", "rotations off, 1 thread"),
                           (f"{dim}d-rot-2", "rotations on, 2 threads"),
                           (f"{dim}d-norot-2", "rotations off, 2 threads")):
-            rows.append(_row(group, case, by_key[key], runs[key], base))
+            rows.append(_row(group, case, by_key[key], runs[key], base, contacts))
     base = speed("3d-rot-1")
-    near = f"alpha1 = {NEARFIELD_ALPHA1:g}, beta1 = {NEARFIELD_BETA1:g}, cutoff = " \
-           f"{NEARFIELD_CUTOFF_RADII:g} r"
+    near = (f"alpha1 = {NEARFIELD_ALPHA1:g}, beta1 = {NEARFIELD_BETA1:g}, "
+            f"cutoff = {NEARFIELD_CUTOFF_RADII:g} r")
     for key, case, omits in (("3d-rot-1", "all on (rotations, friction, drag)", None),
                              ("3d-mu0-1", "friction off (mu = 0)", True),
                              ("3d-nodrag-1", "drag off", True),
                              ("3d-norot-1", "rotations off", True),
                              ("3d-near-1", "near-field on", False)):
-        row = _row("physics", case, by_key[key], runs[key], base)
+        row = _row("physics", case, by_key[key], runs[key], base, contacts)
         if omits is True:
             row["note"] = "faster" if row["ratio"] > 1.0 else "NOT faster"
         elif omits is False:
             row["note"] = f"{near}; costs {1.0 / row['ratio'] - 1.0:+.0%}"
         rows.append(row)
     base_ns = None
-    for b in scaling:
-        key = f"scale-{b.n}"
+    for b, key in zip(scaling, scale_keys, strict=True):
         row = _row("scaling", "3D bed, rotations on, 1 thread", by_key[key], runs[key], None,
+                   contacts,
                    note=f"{b.scene.domain.length:.2f} m x {b.scene.domain.width:.2f} m")
         base_ns = base_ns or row["ns_per_particle_step"]
         row["ratio"] = row["ns_per_particle_step"] / base_ns
@@ -521,14 +522,14 @@ def format_table(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | None 
     """
     lines = [f"Machine: {format_machine(machine)}", ""] if with_machine else []
     head = ("| group | case | N | steps | threads | M particle-steps/s | ns / particle-step "
-            "| ratio | runs (M/s) | rebuilds | note |")
-    lines += [head, "|" + "---|" * 11]
+            "| ratio | runs (M/s) | rebuilds | contacts / particle | note |")
+    lines += [head, "|" + "---|" * 12]
     for r in rows:
         runs = ", ".join(f"{s:.2f}" for s in r["runs_mps"])
         lines.append(
             f"| {r['group']} | {r['case']} | {r['n']} | {r['steps']} | {r['threads']} "
             f"| {r['mps']:.2f} | {r['ns_per_particle_step']:.0f} | {r['ratio']:.2f} "
-            f"| {runs} | {r['rebuilds']} | {r['note']} |")
+            f"| {runs} | {r['rebuilds']} | {r['contacts']:.2f} | {r['note']} |")
     return "\n".join(lines)
 
 

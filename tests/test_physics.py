@@ -304,7 +304,7 @@ def _total_energy(x: np.ndarray, v: np.ndarray, box: float) -> float:
     return energy
 
 
-GAS_TC = hertz_tc(MASS / 2.0, R / 2.0, E_PAIR, 2.5)   # shortest: v_rel <= 2 sqrt(1.04)
+GAS_TC = hertz_tc(MASS / 2.0, R / 2.0, E_PAIR, 2.5)   # initially v_rel <= 2 sqrt(1.04)
 
 
 def _run_gas(integrator: str, duration: float) -> tuple[float, float, pypack.State]:
@@ -319,7 +319,7 @@ def _run_gas(integrator: str, duration: float) -> tuple[float, float, pypack.Sta
 
 def test_elastic_gas_conserves_energy_algorithm2() -> None:
     """60 spheres, xi = mu = 0, no gravity or drag, domain walls as the box, dt = t_c/50
-    with t_c of eq. 23 at the largest possible v_rel: total energy (kinetic plus Hertz
+    with t_c of eq. 23 at v_rel = 2.5 m/s (initial maximum 2.04): total energy (kinetic plus Hertz
     elastic, computed independently) drifts by less than 1e-3 relative over 0.2 s; the
     velocities change a lot, so many collisions happened."""
     x0, v0 = _gas()
@@ -390,6 +390,62 @@ def test_sliding_sphere_mid_slip_kinematics(dim: int) -> None:
     assert state.velocities[0, 0] == pytest.approx(1.0 - MU_ROLL * G_ROLL * t, rel=0.01)
     spin = state.spins[0][1] if dim == 3 else -state.spins[0]
     assert spin * R == pytest.approx(2.5 * MU_ROLL * G_ROLL * t, rel=0.01)
+
+
+@pytest.mark.parametrize("rotations", [True, False])
+@pytest.mark.parametrize("dim", [3, 2])
+def test_oblique_wall_impact_friction_impulse(dim: int, rotations: bool) -> None:
+    """Floor impact at v_n = 1, v_t = 3 m/s, mu = 0.2, xi = 0: the contact point slips
+    throughout (3 > 7/2 mu (1 + e) v_n), so the tangential impulse is mu times the normal
+    one: dv_t = -mu dv_n and, with rotations, |omega| r = (5/2) mu dv_n (spin +y in 3D,
+    -z in 2D), both to 1e-9 relative; dv_n = 2 v_n within 1e-3 (e = 1)."""
+    mu, vn, vt = 0.2, 1.0, 3.0
+    tc = hertz_tc(MASS, R, E_WALL, vn)
+    dt = tc / 200.0
+    scene = make_scene(dim, mu=mu, dt=dt, rotations=rotations)
+    x = np.zeros((1, dim)) + 0.5
+    x[0, -1] = R + GAP0
+    v = np.zeros((1, dim))
+    v[0, -1], v[0, 0] = -vn, vt
+    state = pypack.simulate(x, v, [R], scene, GAP0 / vn + 2.0 * tc)
+    dvn = state.velocities[0, -1] - v[0, -1]
+    dvt = state.velocities[0, 0] - v[0, 0]
+    assert dvn == pytest.approx(2.0 * vn, rel=1e-3)
+    assert dvt == pytest.approx(-mu * dvn, rel=1e-9)
+    if rotations:
+        spin = state.spins[0][1] if dim == 3 else -state.spins[0]
+        assert spin * R == pytest.approx(2.5 * mu * dvn, rel=1e-9)
+        if dim == 3:
+            assert state.spins[0][0] == 0.0 and state.spins[0][2] == 0.0
+    else:
+        assert state.spins is None
+
+
+@pytest.mark.parametrize("dim", [3, 2])
+def test_pair_friction_moments_oppose_slip(dim: int) -> None:
+    """Head-on pair at v_rel = 1 m/s, both spinning at omega_z = 50 rad/s (contact points
+    slip at 2 omega r = 1 m/s > 7 mu v_rel, so they slip throughout), mu = 0.05: the
+    friction moments r n x F_t change each spin by -(5/2) mu J_n / (m r), with J_n = m
+    |dv_x| the normal impulse, within 1%; the tangential impulses are equal and
+    opposite (i pushed along -y, j along +y)."""
+    mu, vrel, omega = 0.05, 1.0, 0.5 / R
+    tc = hertz_tc(MASS / 2.0, R / 2.0, E_PAIR, vrel)
+    scene = make_scene(dim, mu=mu, dt=tc / 200.0, rotations=True)
+    x = np.zeros((2, dim)) + 0.5
+    x[0, 0] -= R + GAP0 / 2.0
+    x[1, 0] += R + GAP0 / 2.0
+    v = np.zeros((2, dim))
+    v[0, 0], v[1, 0] = vrel / 2.0, -vrel / 2.0
+    spins = np.array([[0.0, 0.0, omega]] * 2) if dim == 3 else np.array([omega, omega])
+    state = pypack.simulate(x, v, [R, R], scene, GAP0 / vrel + 2.0 * tc, spins=spins)
+    dv = state.velocities - v
+    jn = abs(dv[0, 0])
+    assert jn == pytest.approx(vrel, rel=1e-3)             # e = 1: dv_x = -v_rel
+    dspin = (state.spins - spins)[:, 2] if dim == 3 else state.spins - spins
+    for k in range(2):
+        assert dspin[k] * R == pytest.approx(-2.5 * mu * jn, rel=0.01)
+    assert dv[0, 1] < 0.0 < dv[1, 1]
+    assert dv[0, 1] == pytest.approx(-dv[1, 1], rel=1e-12)
 
 
 @pytest.mark.parametrize("dim", [3, 2])

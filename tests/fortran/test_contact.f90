@@ -6,12 +6,13 @@ program test_contact
   use pypack_params, only: settle_params
   use pypack_contact, only: effective_modulus, hertz_collision_time
   use pypack_cells, only: cell_grid, neighbour_list, grid_build, neighbour_list_build
-  use pypack_integrate_3d, only: compute_forces
+  use pypack_integrate_3d, only: compute_forces, pair_coefficients
   implicit none
   type(settle_params) :: p
   type(cell_grid) :: grid
   type(neighbour_list) :: nl
   real(dp) :: x(3, 2), v(3, 2), w(3, 2), r(2), mass(2), f(3, 2), tq(3, 2), ovl
+  real(dp), allocatable :: pair_k(:), pair_d(:)
   real(dp) :: xw(3, 1), vw(3, 1), ww(3, 1), rw(1), mw(1), fw(3, 1), tw(3, 1)
   integer :: failures, status
 
@@ -38,12 +39,32 @@ program test_contact
   w = 0.0_dp
   call grid_build(grid, x, 0.021_dp, status)
   call neighbour_list_build(nl, grid, x, r, 0.0_dp, p%skin)
-  call compute_forces(p, 2, x, v, w, r, mass, nl, f, tq, ovl)
+  call pair_coefficients(p, 2, r, mass, nl, pair_k, pair_d)
+  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl)
   ! hand: (4/3) E* sqrt(0.005) (1e-4)^1.5 = 5.02831 N; d* = 2.51372 N s/m; F = 5.02831 + 0.5 d*
   call expect('pair normal force on i', f(1, 1), -6.285172760810359_dp, 1.0e-12_dp)
   call expect('pair force on j (third law)', f(1, 2), 6.285172760810359_dp, 1.0e-12_dp)
   call expect('pair overlap ratio', ovl, 1.0e-2_dp, 1.0e-9_dp)
   call expect('head-on: no friction moment', maxval(abs(tq)), 0.0_dp, 0.0_dp)
+
+  ! Pair friction: same overlap, no normal motion, j sliding along +y at 0.1 m/s.
+  ! hand: F_n = 5.02831 N (elastic only); F_t = mu F_n = 1.00566 N along +y on i, -y on j;
+  ! moments r (n x F_t) = 0.01 * 1.00566 N m about +z on both spheres.
+  v = 0.0_dp
+  v(2, 2) = 0.1_dp
+  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl)
+  call expect('pair friction on i', f(2, 1), 0.2_dp * 5.028314888437672_dp, 1.0e-12_dp)
+  call expect('pair friction on j', f(2, 2), -0.2_dp * 5.028314888437672_dp, 1.0e-12_dp)
+  call expect('pair friction moment on i', tq(3, 1), 0.01_dp * 0.2_dp * 5.028314888437672_dp, &
+              1.0e-12_dp)
+  call expect('pair friction moment on j', tq(3, 2), 0.01_dp * 0.2_dp * 5.028314888437672_dp, &
+              1.0e-12_dp)
+  ! Spin w_z = 10 rad/s on i moves its contact point at w r = 0.1 m/s along +y, with j:
+  ! no sliding, no friction (SPEC 2: contact-point velocities).
+  w(3, 1) = 10.0_dp
+  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl)
+  call expect('rolling contact: no friction', abs(f(2, 1)), 0.0_dp, 0.0_dp)
+  w = 0.0_dp
 
   ! Wall: a particle 2e-5 m into the floor, falling at 0.3 m/s and sliding at 1 m/s.
   rw = 0.01_dp
@@ -53,7 +74,8 @@ program test_contact
   ww = 0.0_dp
   call grid_build(grid, xw, 0.021_dp, status)
   call neighbour_list_build(nl, grid, xw, rw, 0.0_dp, p%skin)
-  call compute_forces(p, 1, xw, vw, ww, rw, mw, nl, fw, tw, ovl)
+  call pair_coefficients(p, 1, rw, mw, nl, pair_k, pair_d)
+  call compute_forces(p, 1, xw, vw, ww, rw, mw, 1.0_dp / rw, nl, pair_k, pair_d, fw, tw, ovl)
   ! hand: (4/3) E* sqrt(0.01) (2e-5)^1.5 = 0.636037 N; d* = 2.82713 N s/m; F = 0.636037 + 0.3 d*
   call expect('wall normal force', fw(3, 1), 1.4841768594311155_dp, 1.0e-12_dp)
   call expect('wall friction -mu F_n', fw(1, 1), -0.2_dp * 1.4841768594311155_dp, 1.0e-12_dp)
