@@ -90,6 +90,8 @@ py.install_sources(
   'pypack/study.py',
   'pypack/paper.py',
   'pypack/report.py',
+  'pypack/analysis.py',
+  'pypack/export.py',
   subdir: 'pypack',
 )
 
