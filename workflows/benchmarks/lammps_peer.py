@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 import pypack
-from pypack.bench import Bed, build_bed, contacts_per_particle, format_machine
+from pypack.bench import Bed, build_bed, contacts_per_particle, format_machine, lattice_gas
 from pypack.physics import effective_modulus, masses
 
 #: Multiplier of the tangential damping in the ``tsuji`` law: friction mu F_n for any
@@ -239,15 +239,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--laws", default="viscoelastic,tsuji",
                         help="LAMMPS contact laws to run (viscoelastic,tsuji)")
     parser.add_argument("--seed", type=int, default=2016, help="seed of the bed (2016)")
+    parser.add_argument("--bed", choices=("settled", "falling"), default="settled",
+                        help="settled: the dense bed (default); falling: its start, a "
+                             "jittered lattice at rest, few contacts")
     parser.add_argument("--keep", type=Path, help="keep the LAMMPS inputs and logs here")
     args = parser.parse_args(argv)
     exe, env = lammps_executable()
     t0 = time.perf_counter()
     print("building the settled bed of example 5.3 ...", file=sys.stderr, flush=True)
     bed = build_bed(3, seed=args.seed)
-    print(f"  {bed.label} in {time.perf_counter() - t0:.1f} s, "
-          f"{contacts_per_particle(bed):.2f} contacts per sphere", file=sys.stderr)
-    laws = contact_laws(bed)
+    laws = contact_laws(bed)                  # damping matched on the settled bed
+    if args.bed == "falling":
+        start = lattice_gas(bed.scene.domain.lateral, bed.n, float(bed.radii[0]),
+                            np.random.default_rng(args.seed))
+        bed = Bed(f"{bed.n} spheres falling from a lattice", bed.scene, start,
+                  np.zeros_like(start), np.zeros_like(start), bed.radii)
+    contacts = contacts_per_particle(bed)
+    print(f"  {bed.label} in {time.perf_counter() - t0:.1f} s, {contacts:.2f} contacts "
+          "per sphere", file=sys.stderr)
     names = [s for s in args.laws.split(",") if s]
     work = args.keep or Path(tempfile.mkdtemp(prefix="pypack-lammps-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -280,8 +289,9 @@ def main(argv: list[str] | None = None) -> int:
     med = {k: statistics.median(r["mps"] for r in v) for k, v in results.items()}
     print(f"Machine: {format_machine()}")
     print(f"pypack {pypack.__version__}, LAMMPS 22 Jul 2025 - Update 4 (pip lammps "
-          f"2025.7.22.4.0), one core each; {bed.n} spheres, {args.steps} steps, "
-          f"median of {args.repeats} alternating runs\n")
+          f"2025.7.22.4.0), one core each; {bed.label}, {args.steps} steps, "
+          f"median of {args.repeats} alternating runs; {contacts:.2f} contacts per "
+          "sphere at the start\n")
     print("| code | contact law | M particle-steps/s (median) | runs | neighbour builds "
           "| pypack / this |")
     print("|---|---|---|---|---|---|")
