@@ -6,7 +6,7 @@
 !> Settle one stage of nsteps steps. x, v are (nd, n) with nd = 2 or 3; w is (ns, n)
 !> with rotations on (ns = 1 in 2D, 3 in 3D) and (ns, 0) with rotations off.
 subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young_wall, &
-                  poisson_wall, damping, friction, gravity, drag, vfluid, alpha1, beta1, &
+                  poisson_wall, damping, friction, wall_friction, gravity, drag, vfluid, alpha1, beta1, &
                   alpha2, beta2, cutoff, dt, skin, max_overlap_bound, ke_stop, integrator, &
                   nthreads, nsteps, nke, steps_done, nrebuilds, max_overlap, ke, ke_step, &
                   status)
@@ -21,7 +21,8 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
   real(c_double), intent(inout) :: x(nd, n), v(nd, n), w(ns, nw)
   real(c_double), intent(in) :: r(n), box(3), vfluid(3)
   real(c_double), intent(in) :: density, young, poisson, young_wall, poisson_wall, damping, &
-                                friction, gravity, drag, alpha1, beta1, alpha2, beta2, &
+                                friction, wall_friction, gravity, drag, alpha1, beta1, &
+                                alpha2, beta2, &
                                 cutoff, dt, skin, max_overlap_bound, ke_stop
   integer(c_int), intent(in) :: integrator, nthreads, nsteps, nke
   integer(c_int), intent(out) :: steps_done, nrebuilds, status
@@ -54,6 +55,7 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
   p%estar_wall = effective_modulus(young, poisson, young_wall, poisson_wall)
   p%damping = damping
   p%friction = friction
+  p%wall_friction = wall_friction
   p%gravity = gravity
   p%drag = drag
   p%vfluid = vfluid

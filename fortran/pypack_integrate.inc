@@ -188,8 +188,8 @@
       wi = 0.0_dp
       zero_spin = 0.0_dp
       if (p%rotations) wi = w(:, i)
-      call contact_law(p, wall_normal, delta, r(i), mass(i), p%estar_wall, -v(:, i), &
-                       r(i), 0.0_dp, wi, zero_spin, fvec, mvec)
+      call contact_law(p, wall_normal, delta, r(i), mass(i), p%estar_wall, p%wall_friction, &
+                       -v(:, i), r(i), 0.0_dp, wi, zero_spin, fvec, mvec)
       f(:, i) = f(:, i) + fvec
       if (p%rotations) tq(:, i) = tq(:, i) + r(i) * mvec
     end subroutine wall_contact
@@ -299,26 +299,27 @@
     if (p%rotations) tq(:, i) = tq(:, i) + ti
   end subroutine pair_row
 
-  !> Force on i of one contact (SPEC 2) and mvec = n x F_t, whose moments are
+  !> Force on i of one contact (SPEC 2) with friction coefficient mu, and mvec = n x F_t, whose moments are
   !> r_i mvec on i and r_j mvec on j. dv = v_j - v_i; for a wall, r_j = 0 and w_j = 0.
-  pure subroutine contact_law(p, nvec, delta, rstar, mstar, estar, dv, ri, rj, wi, wj, &
+  pure subroutine contact_law(p, nvec, delta, rstar, mstar, estar, mu, dv, ri, rj, wi, wj, &
                               fvec, mvec)
     type(settle_params), intent(in) :: p
-    real(dp), intent(in) :: nvec(nd), delta, rstar, mstar, estar, dv(nd), ri, rj, wi(ns), wj(ns)
+    real(dp), intent(in) :: nvec(nd), delta, rstar, mstar, estar, mu, dv(nd), ri, rj, wi(ns), &
+                            wj(ns)
     real(dp), intent(out) :: fvec(nd), mvec(ns)
     real(dp) :: fn, u(nd), slip, speed
 
     fn = normal_force(delta, -dot_product(dv, nvec), estar, rstar, mstar, p%damping)
     fvec = -fn * nvec
     mvec = 0.0_dp
-    if (.not. p%use_friction .or. fn <= 0.0_dp) return
+    if (mu <= 0.0_dp .or. fn <= 0.0_dp) return
     ! Sliding velocity of the contact points, r_i^C = r_i n, r_j^C = -r_j n (SPEC 2).
     u = dv
     if (p%rotations) u = u - spin_cross(wj, rj * nvec) - spin_cross(wi, ri * nvec)
     u = u - dot_product(u, nvec) * nvec
     speed = sqrt(dot_product(u, u))
     if (speed <= tiny_slip) return
-    slip = p%friction * fn / speed
+    slip = mu * fn / speed
     fvec = fvec + slip * u                                      ! F_t = mu_d F_n tau
     if (p%rotations) mvec = wedge(nvec, slip * u)
   end subroutine contact_law

@@ -19,6 +19,7 @@ module pypack_params
     real(dp) :: estar_wall = 0.0_dp      !< particle-wall E*, Pa
     real(dp) :: damping = 0.0_dp         !< xi, Wellmann-Wriggers damping ratio
     real(dp) :: friction = 0.0_dp        !< mu_d, sliding friction coefficient
+    real(dp) :: wall_friction = 0.0_dp   !< mu_d against the walls
     real(dp) :: gravity = 0.0_dp         !< g, m/s^2, along -(last axis)
     real(dp) :: drag = 0.0_dp            !< c_fluid, N s/m
     real(dp) :: vfluid(3) = 0.0_dp       !< fluid velocity, m/s
@@ -31,7 +32,7 @@ module pypack_params
     integer :: integrator = integrator_algorithm2
     integer :: nthreads = 1
     logical :: rotations = .false.
-    logical :: use_friction = .false.
+    logical :: use_friction = .false.    !< particle-particle friction (wall: wall_friction > 0)
     logical :: use_drag = .false.
     logical :: use_nearfield = .false.
   end type settle_params

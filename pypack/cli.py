@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -71,6 +72,17 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .export import SUFFIXES, export
+    from .generate import Pack
+
+    pack = Pack.from_netcdf(args.pack)
+    out = args.output or str(Path(args.pack).with_suffix(SUFFIXES[args.format]))
+    export(pack, args.format, out)
+    print(f"wrote {out} ({args.format}, {pack.radii.size} particles)")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import format_table, run_bench
 
@@ -122,6 +134,16 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("study", help="study netCDF file written by 'pypack study'")
     rp.add_argument("-o", "--output", default="report", help="output folder (default report/)")
     rp.set_defaults(func=_cmd_report)
+
+    ex = sub.add_parser("export", help="write a pack for LAMMPS, ParaView (VTK) or as CSV",
+                        description="Export a pack netCDF file: a LAMMPS data file "
+                                    "(atom_style sphere), a VTK PolyData file (.vtp) with "
+                                    "radius point data, or CSV.")
+    ex.add_argument("pack", help="pack netCDF file written by 'pypack pack -o'")
+    ex.add_argument("--format", required=True, choices=("lammps", "vtk", "csv"))
+    ex.add_argument("-o", "--output", help="output file (default: the pack's name with the "
+                                           "format's suffix)")
+    ex.set_defaults(func=_cmd_export)
 
     b = sub.add_parser("bench", help="throughput in particle-steps per second",
                        description="Measure particle-steps per second on settled 2D and 3D "

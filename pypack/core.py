@@ -143,7 +143,8 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
         x, v, w, r, box, scene.particles.density, mat.young, mat.poisson,
         mat.wall_young or mat.young, mat.poisson if mat.wall_poisson is None else mat.wall_poisson,
-        mat.damping, mat.friction, frc.gravity, frc.drag, vfluid,
+        mat.damping, mat.friction,
+        mat.friction if mat.wall_friction is None else mat.wall_friction, frc.gravity, frc.drag, vfluid,
         nf.alpha1, nf.beta1, nf.alpha2, nf.beta2, nf.cutoff,
         dt, skin, dyn.max_overlap, dyn.ke_stop, INTEGRATORS[dyn.integrator], threads,
         nsteps, KE_SAMPLES)

@@ -1,0 +1,281 @@
+"""Exports of a pack for DEM codes and viewers: LAMMPS data file, VTK PolyData, CSV.
+
+All values in SI units, as in the pack (m, kg/m^3, m/s, rad/s). 2D packs (x horizontal,
+y vertical) are written with z = 0.
+
+``export(pack, "lammps" | "vtk" | "csv", path)`` dispatches on the format;
+:data:`SUFFIXES` gives each format's usual file suffix.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from ._version import __version__
+from .errors import ParameterError
+
+__all__ = ["FORMATS", "SUFFIXES", "export", "to_csv", "to_lammps", "to_vtk"]
+
+#: Usual file suffix of each format.
+SUFFIXES = {"lammps": ".data", "vtk": ".vtp", "csv": ".csv"}
+
+PathLike = str | os.PathLike[str]
+
+
+def _load(pack: Any) -> Any:
+    """A Pack, or the Pack stored in a netCDF file."""
+    if isinstance(pack, str | os.PathLike):
+        from .generate import Pack
+        return Pack.from_netcdf(os.fspath(pack))
+    if not (hasattr(pack, "positions") and hasattr(pack, "radii") and hasattr(pack, "scene")):
+        raise ParameterError("give a Pack (or the path of a pack netCDF file)")
+    return pack
+
+
+def _write_text(path: PathLike, text: str) -> Path:
+    """Write text to path through a part file renamed into place (no torn files)."""
+    out = Path(path)
+    part = out.with_name(out.name + ".part")
+    with open(part, "w", encoding="utf-8", newline="\n") as f:
+        f.write(text)
+    os.replace(part, out)
+    return out
+
+
+def _xyz(pack: Any) -> np.ndarray:
+    """(N, 3) positions, m, with z = 0 for a 2D pack."""
+    pos = np.asarray(pack.positions, dtype=np.float64)
+    if pos.shape[1] == 2:
+        pos = np.column_stack([pos, np.zeros(pos.shape[0])])
+    return pos
+
+
+def _rows(columns: list[np.ndarray], formats: list[str], sep: str = " ") -> str:
+    """Text rows from columns (one format per column)."""
+    buf = io.StringIO()
+    if columns[0].size:   # float64 rows: integers up to 2**53 print exactly with %d
+        np.savetxt(buf, np.column_stack(columns).astype(np.float64), fmt=formats,
+                   delimiter=sep)
+    return buf.getvalue()
+
+
+def _description(pack: Any) -> str:
+    dim = pack.scene.domain.dimension
+    kind = "discs" if dim == 2 else "spheres"
+    return f"pypack {__version__} pack: {dim}D, {len(pack.radii)} {kind}, phi = {pack.phi:.6g}"
+
+
+def to_lammps(pack: Any, path: PathLike, *, velocities: bool = False) -> Path:
+    """Write a LAMMPS data file for ``atom_style sphere`` (``units si``).
+
+    ``Atoms # sphere`` lines are ``id type diameter density x y z`` (one atom type;
+    diameter m, density kg/m^3 = ``particles.density``, so LAMMPS's mass
+    ``4/3 pi r^3 density`` is pypack's sphere mass, in 2D too). The box is the domain:
+    x in [0, L], y in [0, B] (3D), and the vertical from the floor 0 to the top of the
+    highest particle (or H_d if higher). A 2D pack has y vertical and z = 0, in a thin
+    z box ``[-r_max, r_max]``. ``velocities=True`` adds the ``Velocities`` section
+    (``id vx vy vz wx wy wz``, m/s and rad/s; in 2D the spin is wz).
+
+    Load it with::
+
+        units       si
+        atom_style  sphere
+        dimension   3            # or, for a 2D pack: dimension 2
+        boundary    f f f        #                    boundary  f f p
+        read_data   pack.data
+        comm_modify vel yes      # granular pair styles need ghost velocities
+        # 2D only: fix 2d all enforce2d (keeps z = 0 and the motion in the plane)
+
+    LAMMPS requires a periodic z in 2D, hence ``p`` for z; the walls are not in the
+    file: add them with ``fix wall/gran`` (e.g. ``xplane 0 L``, ``zplane 0 NULL``).
+
+    Parameters
+    ----------
+    pack : Pack, or the path of a pack netCDF file
+    path : output file
+    velocities : bool, also write velocities and spins
+
+    Returns
+    -------
+    Path of the written file
+    """
+    pack = _load(pack)
+    dom = pack.scene.domain
+    dim = dom.dimension
+    pos = _xyz(pack)
+    r = np.asarray(pack.radii, dtype=np.float64)
+    n = r.size
+    top = max(float(dom.height), float(np.max(pos[:, dim - 1] + r)) if n else 0.0)
+    if dim == 2:
+        rmax = float(r.max()) if n else float(dom.height)
+        bounds = [(0.0, dom.length), (0.0, top), (-rmax, rmax)]
+    else:
+        bounds = [(0.0, dom.length), (0.0, float(dom.width)), (0.0, top)]
+    ids = np.arange(1, n + 1)
+    rho = np.full(n, float(pack.scene.particles.density))
+    lines = [f"LAMMPS data file: {_description(pack)} (atom_style sphere, units si)", "",
+             f"{n} atoms", "1 atom types", ""]
+    for (lo, hi), ax in zip(bounds, "xyz", strict=True):
+        lines.append(f"{lo!r} {hi!r} {ax}lo {ax}hi")
+    lines += ["", "Atoms # sphere", ""]
+    text = "\n".join(lines) + "\n"
+    text += _rows([ids, np.ones(n, dtype=np.int64), 2.0 * r, rho, pos[:, 0], pos[:, 1], pos[:, 2]],
+                  ["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%.17g"])
+    if velocities:
+        v = np.asarray(pack.velocities, dtype=np.float64).reshape(n, dim)
+        if dim == 2:
+            v = np.column_stack([v, np.zeros(n)])
+        w = np.zeros((n, 3))
+        if pack.spins is not None:
+            s = np.asarray(pack.spins, dtype=np.float64)
+            if dim == 2:
+                w[:, 2] = s.reshape(n)
+            else:
+                w[:] = s.reshape(n, 3)
+        text += "\nVelocities\n\n" + _rows(
+            [ids, v[:, 0], v[:, 1], v[:, 2], w[:, 0], w[:, 1], w[:, 2]],
+            ["%d"] + ["%.17g"] * 6)
+    return _write_text(path, text)
+
+
+def _data_array(name: str, values: np.ndarray, vtk_type: str, binary: bool,
+                components: int = 1) -> str:
+    attrs = (f'type="{vtk_type}" Name={quoteattr(name)} NumberOfComponents="{components}" '
+             f'format="{"binary" if binary else "ascii"}"')
+    if binary:
+        raw = np.ascontiguousarray(values, dtype=values.dtype.newbyteorder("<")).tobytes()
+        body = base64.b64encode(np.uint64(len(raw)).tobytes() + raw).decode("ascii")
+    else:
+        fmt = "%d" if values.dtype.kind in "iu" else "%.17g"
+        buf = io.StringIO()
+        np.savetxt(buf, values.reshape(-1, components), fmt=fmt)
+        body = buf.getvalue().rstrip("\n")
+    return f"<DataArray {attrs}>\n{body}\n</DataArray>\n"
+
+
+def to_vtk(pack: Any, path: PathLike, *, binary: bool = False) -> Path:
+    """Write a VTK XML PolyData file (``.vtp``): one point (and vertex) per particle.
+
+    Point data: ``radius`` and ``diameter`` (m), ``layer`` (0-based), ``velocity``
+    (m/s, 3 components); 2D packs lie in the plane z = 0. ASCII by default, or inline
+    base64 binary (``binary=True``, UInt64 headers, about half the size).
+
+    In ParaView: open the file, Apply, then Filters > Glyph with Glyph Type = Sphere,
+    Orientation Array = No orientation array, Scaling Array = ``diameter``, Scale
+    Factor = 1 (ParaView's sphere glyph has radius 0.5) and Glyph Mode = All Points;
+    Apply. (Alternatively: Representation = Point Gaussian, Scale By Array, Gaussian
+    Radius array = ``radius``, Shader Preset = Sphere.) From Python:
+    ``vtkXMLPolyDataReader`` or ``meshio.read(path)``.
+
+    Parameters
+    ----------
+    pack : Pack, or the path of a pack netCDF file
+    path : output file (``.vtp``)
+    binary : bool, base64-encoded binary data arrays instead of ASCII
+
+    Returns
+    -------
+    Path of the written file
+    """
+    pack = _load(pack)
+    dim = pack.scene.domain.dimension
+    pos = _xyz(pack)
+    r = np.asarray(pack.radii, dtype=np.float64)
+    n = r.size
+    vel = np.zeros((n, 3))
+    if getattr(pack, "velocities", None) is not None:
+        vel[:, :dim] = np.asarray(pack.velocities, dtype=np.float64).reshape(n, dim)
+    layer = np.asarray(pack.layer if getattr(pack, "layer", None) is not None
+                       else np.zeros(n), dtype=np.int32)
+    cells = np.arange(n, dtype=np.int64)
+    parts = [
+        '<?xml version="1.0"?>\n',
+        f"<!-- {_description(pack)} -->\n",
+        '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" '
+        'header_type="UInt64">\n<PolyData>\n',
+        f'<Piece NumberOfPoints="{n}" NumberOfVerts="{n}" NumberOfLines="0" '
+        'NumberOfStrips="0" NumberOfPolys="0">\n',
+        '<PointData Scalars="radius" Vectors="velocity">\n',
+        _data_array("radius", r, "Float64", binary),
+        _data_array("diameter", 2.0 * r, "Float64", binary),
+        _data_array("layer", layer, "Int32", binary),
+        _data_array("velocity", vel, "Float64", binary, 3),
+        "</PointData>\n<Points>\n",
+        _data_array("Points", pos, "Float64", binary, 3),
+        "</Points>\n<Verts>\n",
+        _data_array("connectivity", cells, "Int64", binary),
+        _data_array("offsets", cells + 1, "Int64", binary),
+        "</Verts>\n</Piece>\n</PolyData>\n</VTKFile>\n",
+    ]
+    return _write_text(path, "".join(parts))
+
+
+def to_csv(pack: Any, path: PathLike) -> Path:
+    """Write the particles as CSV: ``id,x_m,y_m[,z_m],radius_m,layer``.
+
+    Two ``#`` comment lines (the pack and the units) precede the header row; ids are
+    1-based, coordinates and radii in m (2D: x horizontal, y vertical), layer 0-based.
+    Read it with ``pandas.read_csv(path, comment="#")`` or
+    ``numpy.loadtxt(path, delimiter=",", skiprows=3)``.
+
+    Parameters
+    ----------
+    pack : Pack, or the path of a pack netCDF file
+    path : output file
+
+    Returns
+    -------
+    Path of the written file
+    """
+    pack = _load(pack)
+    dom = pack.scene.domain
+    dim = dom.dimension
+    pos = np.asarray(pack.positions, dtype=np.float64)
+    r = np.asarray(pack.radii, dtype=np.float64)
+    n = r.size
+    layer = np.asarray(pack.layer if getattr(pack, "layer", None) is not None
+                       else np.zeros(n), dtype=np.int64)
+    axes = "xyz"[:dim]
+    extent = f"L = {dom.length!r} m" + (f", B = {dom.width!r} m" if dim == 3 else "")
+    header = (f"# {_description(pack)}; {extent}, H_d = {dom.height!r} m\n"
+              f"# units: {', '.join(axes)} and radius in m (suffix _m); id 1-based; "
+              "layer 0-based (RSA layer of the particle)\n"
+              f"id,{','.join(a + '_m' for a in axes)},radius_m,layer\n")
+    body = _rows([np.arange(1, n + 1), *pos.T, r, layer],
+                 ["%d"] + ["%.17g"] * (dim + 1) + ["%d"], sep=",")
+    return _write_text(path, header + body)
+
+
+#: Writers by format name.
+FORMATS: dict[str, Callable[..., Path]] = {"lammps": to_lammps, "vtk": to_vtk, "csv": to_csv}
+
+
+def export(pack: Any, fmt: str, path: PathLike | None = None, **options: Any) -> Path:
+    """Write the pack in format ``fmt`` (``"lammps"``, ``"vtk"`` or ``"csv"``).
+
+    Parameters
+    ----------
+    pack : Pack, or the path of a pack netCDF file
+    fmt : str, one of :data:`FORMATS`
+    path : output file; default: the netCDF path (or ``pack``) with the format's suffix
+        (:data:`SUFFIXES`)
+    **options : passed to the writer (``velocities`` for LAMMPS, ``binary`` for VTK)
+
+    Returns
+    -------
+    Path of the written file
+    """
+    if fmt not in FORMATS:
+        raise ParameterError(f"format must be one of {sorted(FORMATS)}, got {fmt!r}")
+    if path is None:
+        base = Path(os.fspath(pack)) if isinstance(pack, str | os.PathLike) else Path("pack")
+        path = base.with_suffix(SUFFIXES[fmt])
+    return FORMATS[fmt](pack, path, **options)

@@ -197,6 +197,7 @@ class Material(_Section):
                                      kind=(float, type(None)))
     wall_poisson: float | None = _spec(None, -1.0, 0.5, lo_open=True, hi_open=True,
                                        kind=(float, type(None)))
+    wall_friction: float | None = _spec(None, 0.0, kind=(float, type(None)))  #: mu_d at walls
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ program test_contact
   p%estar_wall = p%estar
   p%damping = 0.1_dp
   p%friction = 0.2_dp
+  p%wall_friction = 0.2_dp
   p%gravity = 0.0_dp
   p%skin = 0.001_dp
   p%rotations = .true.
