@@ -132,18 +132,19 @@ end subroutine neighbour_pairs
 
 !> Random sequential addition of one layer in the slab [z_lo, z_hi] until the particle
 !> volume (disc area in 2D) reaches target. law: 0 congruent (radius), 1 truncated
-!> Gaussian (mean, std, r_lo, r_hi). state: the six MRG32k3a words (integers below 2**32,
+!> Gaussian (mean, std, r_lo, r_hi). keep_radius /= 0: retry a drawn radius until it is
+!> placed (exact size law) instead of drawing a new one each try (SPEC 1). state: the six MRG32k3a words (integers below 2**32,
 !> carried as doubles, which hold them exactly), advanced in place. tries: centres drawn.
-!> status 3: max_tries consecutive failed tries for one radius (RSA saturated);
+!> status 3: max_tries consecutive failed tries (RSA saturated);
 !> status 4: capacity too small or invalid input.
 subroutine rsa_layer(x_old, r_old, nd, n_old, box, z_lo, z_hi, target, law, radius, mean, &
-                     std, r_lo, r_hi, state, max_tries, capacity, x_new, r_new, n_new, tries, &
+                     std, r_lo, r_hi, keep_radius, state, max_tries, capacity, x_new, r_new, n_new, tries, &
                      status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use, intrinsic :: iso_fortran_env, only: int64
   use pypack_rsa, only: rsa_fill => rsa_layer
   implicit none
-  integer(c_int), intent(in) :: nd, n_old, law, max_tries, capacity
+  integer(c_int), intent(in) :: nd, n_old, law, keep_radius, max_tries, capacity
   real(c_double), intent(in) :: x_old(nd, n_old), r_old(n_old), box(3), z_lo, z_hi, target
   real(c_double), intent(in) :: radius, mean, std, r_lo, r_hi
   real(c_double), intent(inout) :: state(6)
@@ -156,7 +157,7 @@ subroutine rsa_layer(x_old, r_old, nd, n_old, box, z_lo, z_hi, target, law, radi
 
   words = nint(state, int64)
   call rsa_fill(x_old, r_old, box(1:nd - 1), z_lo, z_hi, target, law, radius, mean, std, &
-                r_lo, r_hi, words, max_tries, x_new, r_new, n, count, stat)
+                r_lo, r_hi, keep_radius /= 0, words, max_tries, x_new, r_new, n, count, stat)
   state = real(words, c_double)
   tries = real(count, c_double)
   n_new = n

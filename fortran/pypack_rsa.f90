@@ -1,9 +1,11 @@
 !> Random sequential addition of one layer (SPEC section 1) on a linked-cell grid.
-!> Radii are drawn from the law; for each radius, centres are drawn uniformly so that
-!> the particle lies wholly inside the slab [z_lo, z_hi] and the lateral walls, and the
-!> first centre that overlaps no particle (old or new) is accepted. A radius keeps being
-!> tried until it is placed (redrawing it after failures would bias the size law toward
-!> small particles). Each try costs O(1), so a layer costs O(N).
+!> Each try draws a radius from the law, then a centre uniformly such that the particle
+!> lies wholly inside the slab [z_lo, z_hi] and the lateral walls, and accepts it if it
+!> overlaps no particle, old or new (SPEC 1). Near saturation large radii fail more often
+!> than small ones, so the placed sizes lean toward small radii. With keep_radius, a
+!> drawn radius is instead retried until it is placed: the placed sizes follow the law
+!> exactly, but a slab only a few large diameters thick can then saturate. Each try
+!> costs O(1), so a layer costs O(N).
 module pypack_rsa
   use, intrinsic :: iso_fortran_env, only: int64
   use pypack_kinds, only: dp, pi, status_ok, status_rsa_saturated, status_invalid_input
@@ -20,12 +22,14 @@ contains
   !> Fill the slab until the particle volume (disc areas in 2D) reaches target.
   !> x_old, r_old: particles already in the domain (only those reaching into the slab
   !> matter). box(1:nd-1): lateral extents. New particles go to x_new(:, 1:n_new).
-  !> status: ok; rsa_saturated after max_tries consecutive failures for one radius;
+  !> status: ok; rsa_saturated after max_tries consecutive failed tries;
   !> invalid_input when capacity is too small or the law/state is invalid.
   subroutine rsa_layer(x_old, r_old, box, z_lo, z_hi, target, law, radius, mean, std, &
-                       r_lo, r_hi, state, max_tries, x_new, r_new, n_new, tries, status)
+                       r_lo, r_hi, keep_radius, state, max_tries, x_new, r_new, n_new, tries, &
+                       status)
     real(dp), intent(in) :: x_old(:, :), r_old(:), box(:), z_lo, z_hi, target
     integer, intent(in) :: law, max_tries
+    logical, intent(in) :: keep_radius
     real(dp), intent(in) :: radius, mean, std, r_lo, r_hi
     integer(int64), intent(inout) :: state(6)
     real(dp), intent(out) :: x_new(:, :), r_new(:)
@@ -73,14 +77,17 @@ contains
         status = status_invalid_input
         return
       end if
+      fails = 0
       if (law == law_congruent) then
         r = radius
-      else
+      else if (keep_radius) then
         call rng_truncated_normal(state, mean, std, r_lo, r_hi, r)
       end if
-      fails = 0
       do
         tries = tries + 1
+        if (law == law_gaussian .and. .not. keep_radius) then
+          call rng_truncated_normal(state, mean, std, r_lo, r_hi, r)
+        end if
         do c = 1, nd - 1
           call rng_uniform(state, u)
           xc(c) = r + u * (box(c) - 2.0_dp * r)

@@ -235,8 +235,8 @@ def rsa_layer(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: floa
     box[: dim - 1] = scene.domain.lateral
     law, radius, mean, std, lo, hi = law_arguments(p)
     x_new, r_new, n_new, tries, status = _core.rsa_layer(
-        x_old, r_old, box, z_lo, z_hi, target, law, radius, mean, std, lo, hi, state,
-        scene.layers.max_tries, capacity)
+        x_old, r_old, box, z_lo, z_hi, target, law, radius, mean, std, lo, hi,
+        int(scene.layers.keep_radius), state, scene.layers.max_tries, capacity)
     if status == STATUS_RSA_SATURATED:
         sat = "0.547 (2D discs)" if dim == 2 else "0.38 (3D spheres)"
         raise RSASaturationError(

@@ -253,6 +253,10 @@ class Layers(_Section):
     density: float = _spec(0.4, 0.0, 1.0, lo_open=True, hi_open=True)  #: phi0 of RSA
     stop: str = _spec("surface", choices=("surface", "max"), kind=str)
     max_tries: int = _spec(200_000, 1, kind=int)   #: consecutive failed RSA draws allowed
+    #: False (SPEC 1): each RSA try draws a new radius, so near saturation the placed radii
+    #: lean small. True: a drawn radius is retried until placed (the exact size law), which
+    #: can saturate in a slab only a few large diameters thick.
+    keep_radius: bool = _spec(False, kind=bool)
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,7 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
-from .errors import ParameterError
+from .errors import ParameterError, PypackError
 from .io import AXES, global_attributes, write_dataset
 from .scene import Scene, set_dotted
 
@@ -235,8 +235,16 @@ def _progress(total: int, initial: int) -> Any:
     return tqdm(total=total, initial=initial, unit="pack", desc="study", file=sys.stderr)
 
 
-def _execute(tasks: list[Task], workers: int, scheduler: Any, bar: Any) -> None:
-    def done(result: dict[str, Any]) -> None:
+def _execute(tasks: list[Task], workers: int, scheduler: Any, bar: Any) -> list[str]:
+    """Run the tasks; a failed pack does not stop the others. Returns the failures."""
+    failures: list[str] = []
+
+    def done(task: Task, get: Any) -> None:
+        try:
+            result = get()
+        except PypackError as exc:
+            failures.append(f"{Path(task.part).stem}: {exc}")
+            return
         if bar is not None:
             bar.update(1)
             bar.set_postfix_str(f"last phi = {result['phi']:.4f}")
@@ -248,20 +256,21 @@ def _execute(tasks: list[Task], workers: int, scheduler: Any, bar: Any) -> None:
         own = not isinstance(scheduler, Client)
         client = Client(scheduler) if own else scheduler
         try:
-            futures = [client.submit(_run_task, t, pure=False) for t in tasks]
+            futures = {client.submit(_run_task, t, pure=False): t for t in tasks}
             for fut in dask_completed(futures):
-                done(fut.result())
+                done(futures[fut], fut.result)
         finally:
             if own:
                 client.close()
     elif workers <= 1:
         for t in tasks:
-            done(_run_task(t))
+            done(t, lambda t=t: _run_task(t))
     else:
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures = [pool.submit(_run_task, t) for t in tasks]
+            futures = {pool.submit(_run_task, t): t for t in tasks}
             for fut in as_completed(futures):
-                done(fut.result())
+                done(futures[fut], fut.result)
+    return failures
 
 
 def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str],
@@ -300,10 +309,15 @@ def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str]
     todo = [t for t in tasks if not Path(t.part).exists()]
     bar = _progress(len(tasks), len(tasks) - len(todo))
     try:
-        _execute(todo, workers, scheduler, bar)
+        failures = _execute(todo, workers, scheduler, bar)
     finally:
         if bar is not None:
             bar.close()
+    if failures:
+        kept = sum(Path(t.part).exists() for t in tasks)
+        raise PypackError(
+            f"{len(failures)} of {len(todo)} packs failed ({kept} finished packs are kept in "
+            f"{folder}; fix the cause and rerun with --resume). First failure: {failures[0]}")
     ds = combine(study, tasks)
     write_dataset(ds, out)
     return open_study(out)

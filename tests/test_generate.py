@@ -81,8 +81,9 @@ def test_stop_rules():
 
 
 def test_gaussian_radii_follow_the_truncated_law():
-    """Radii of a Gaussian pack: within [min, max], mean and std of the truncated law."""
-    s = small_scene(2, **{"particles.distribution": "gaussian", "particles.mean": 0.01,
+    """With layers.keep_radius the placed radii of a Gaussian pack follow the truncated
+    law: within [min, max], its mean and std within 4 standard errors."""
+    s = small_scene(2, **{"layers.keep_radius": True, "particles.distribution": "gaussian", "particles.mean": 0.01,
                           "particles.std": 0.002, "particles.min": 0.008,
                           "particles.max": 0.014, "domain.length": 1.0,
                           "layers.thickness": 0.1, "dynamics.settle_time": 0.05,
@@ -94,6 +95,28 @@ def test_gaussian_radii_follow_the_truncated_law():
     n = r.size
     assert abs(r.mean() - mean) < 4 * std / np.sqrt(n)        # 4 standard errors
     assert abs(r.std(ddof=1) - std) < 4 * std / np.sqrt(2 * (n - 1))
+
+
+def test_redrawn_radii_lean_small_near_saturation():
+    """Default RSA (a new radius each try, SPEC 1) on a dense layer: large radii fail more
+    often, so the placed mean radius falls below the law's; with keep_radius it does not.
+    A dilute layer (almost every try accepted) follows the law either way."""
+    from pypack.core import rng_state, rsa_layer
+    law = {"particles.distribution": "gaussian", "particles.mean": 0.01,      # example 5.2
+           "particles.std": 0.001, "particles.min": 0.007, "particles.max": 0.013,
+           "domain.length": 1.0}
+    mean, std = truncated_normal_moments(0.01, 0.001, 0.007, 0.013)
+
+    def placed(phi0: float, keep: bool) -> np.ndarray:
+        s = small_scene(2, **law, **{"layers.density": phi0, "layers.keep_radius": keep,
+                                     "layers.thickness": 0.1})
+        return np.concatenate([rsa_layer(np.zeros((0, 2)), np.zeros(0), s, 0.0, 0.1,
+                                         rng_state(k))[1] for k in range(16)])
+
+    dense, exact, dilute = placed(0.40, False), placed(0.40, True), placed(0.05, False)
+    assert dense.mean() < mean - 4 * std / np.sqrt(dense.size)
+    assert abs(exact.mean() - mean) < 4 * std / np.sqrt(exact.size)
+    assert abs(dilute.mean() - mean) < 4 * std / np.sqrt(dilute.size)
 
 
 def test_netcdf_round_trip_is_exact(tmp_path, scene3d):

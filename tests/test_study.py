@@ -144,3 +144,16 @@ def test_study_validation(tmp_path):
         Study.from_dict({"base": "base.toml", "sweep": {"dynamics.rotations": [1]}}, tmp_path)
     with pytest.raises(ParameterError, match="does not exist"):
         Study.from_dict({"base": "missing.toml"}, tmp_path)
+
+
+def test_failed_pack_keeps_the_others(tmp_path):
+    """A cell that cannot be generated fails its packs, the other cells still finish and
+    stay on disk, and the error names the cause and --resume."""
+    (tmp_path / "base.toml").write_text(BASE)
+    (tmp_path / "study.toml").write_text(
+        'base = "base.toml"\npacks = 2\n[sweep]\n"layers.density" = [0.4, 0.7]\n')
+    with pytest.raises(pypack.PypackError, match=r"2 of 4 packs failed \(2 finished packs are "
+                                                 r"kept.*--resume.*not reachable"):
+        run_study(tmp_path / "study.toml", tmp_path / "out.nc")
+    assert len(list((tmp_path / "out.nc.parts").glob("*.nc"))) == 2
+    assert not (tmp_path / "out.nc").exists()
