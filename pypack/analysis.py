@@ -120,7 +120,7 @@ class Hexatic:
 
     Attributes
     ----------
-    complex : (N,) complex128, psi6(i) (NaN for particles without neighbours)
+    psi6 : (N,) complex128, psi6(i) (NaN for particles without neighbours)
     per_particle : (N,) float64, |psi6(i)| in [0, 1] (NaN without neighbours)
     mean : float, mean of |psi6(i)| (local order; grain orientations do not matter)
     order : float, |mean of psi6(i)| (global orientational order; 1 only for a single
@@ -133,7 +133,7 @@ class Hexatic:
     threshold : float
     """
 
-    complex: np.ndarray
+    psi6: np.ndarray
     per_particle: np.ndarray
     mean: float
     order: float
@@ -338,7 +338,8 @@ def _nearest(pos: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     density; particles with fewer than k candidates (near walls, the free surface or
     the edge of a patch) are searched again with a growing cutoff, only they carrying a
     search radius (the others get radius 0), so the grid work stays O(N).
-    Ties at the k-th distance are broken by index order.
+    Ties at the k-th distance are broken by the order of the candidate list
+    (deterministic for given positions).
     """
     n, dim = pos.shape
     kk = min(int(k), n - 1)
@@ -348,9 +349,9 @@ def _nearest(pos: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     span = span[span > 0.0]
     if span.size == 0:
         raise ParameterError("all particles sit at the same position")
-    # radius of a ball holding about 2 k particles at the bounding-box density
+    # radius of a ball holding about 1.5 (k + 1) particles at the bounding-box density
     unit_ball = math.pi ** (span.size / 2) / math.gamma(span.size / 2 + 1)
-    cut = float((2.0 * (kk + 1) * np.prod(span) / (n * unit_ball)) ** (1.0 / span.size))
+    cut = float((1.5 * (kk + 1) * np.prod(span) / (n * unit_ball)) ** (1.0 / span.size))
     cut = min(cut, float(np.max(span)) * 1.001 + 1e-300)
     srcs: list[np.ndarray] = []
     dsts: list[np.ndarray] = []
@@ -368,7 +369,7 @@ def _nearest(pos: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         done = wanted & (count >= kk)
         sel = done[src]
         src, dst, d = src[sel], dst[sel], d[sel]
-        order = np.lexsort((dst, d, src))
+        order = np.lexsort((d, src))
         src, dst = src[order], dst[order]
         first = np.searchsorted(src, src, side="left")
         rank = np.arange(src.size) - first
@@ -564,7 +565,7 @@ def hexatic(pack: Any, radii: Any = None, *, neighbours: NeighbourRule = "neares
     has = nn > 0
     cryst = has & (np.nan_to_num(mag) >= threshold)
     return Hexatic(
-        complex=psi, per_particle=mag,
+        psi6=psi, per_particle=mag,
         mean=float(mag[has].mean()) if has.any() else math.nan,
         order=float(abs(psi[has].mean())) if has.any() else math.nan,
         crystalline=cryst,
@@ -663,7 +664,8 @@ def steinhardt(pack: Any, radii: Any = None, l: int = 6, *,  # noqa: E741
     ql = _ql(qlm, l)
     # ten Wolde solid bonds: sum over m = -l..l of q_lm(i) q_lm(j)*, real by symmetry
     dot = (qlm[src, 0] * np.conj(qlm[dst, 0])).real
-    dot += 2.0 * np.sum((qlm[src, 1:] * np.conj(qlm[dst, 1:])).real, axis=1)
+    for m in range(1, l + 1):
+        dot += 2.0 * (qlm[src, m] * np.conj(qlm[dst, m])).real
     norm = np.sqrt(np.abs(qlm[:, 0]) ** 2 + 2.0 * np.sum(np.abs(qlm[:, 1:]) ** 2, axis=1))
     with np.errstate(invalid="ignore", divide="ignore"):
         solid = dot / (norm[src] * norm[dst]) > bond_threshold
@@ -706,7 +708,7 @@ def rdf(pack: Any, radii: Any = None, *, r_max: float | None = None, bins: int =
     radii : (N,) float64, m (with positions; unused but for the default r_max)
     r_max : float, m, largest distance; default: 6 mean radii (3 diameters, the first
         three shells), at most a quarter of the smallest box extent. The work grows as
-        r_max^dim: about 2 s for 1e5 spheres at 3 diameters
+        r_max^dim: a few seconds for 1e5 spheres at 3 diameters
     bins : int, number of bins over [0, r_max]
     box : sequence of (lo, hi) per axis, m; default: the domain below H_d,
         ``[0, L] x [0, H_d]`` (2D) or ``[0, L] x [0, B] x [0, H_d]`` (3D), or the

@@ -169,11 +169,12 @@ def to_vtk(pack: Any, path: PathLike, *, binary: bool = False) -> Path:
     base64 binary (``binary=True``, UInt64 headers, about half the size).
 
     In ParaView: open the file, Apply, then Filters > Glyph with Glyph Type = Sphere,
-    Orientation Array = No orientation array, Scaling Array = ``diameter``, Scale
+    Orientation Array = No orientation array, Scale Array = ``diameter``, Scale
     Factor = 1 (ParaView's sphere glyph has radius 0.5) and Glyph Mode = All Points;
-    Apply. (Alternatively: Representation = Point Gaussian, Scale By Array, Gaussian
-    Radius array = ``radius``, Shader Preset = Sphere.) From Python:
-    ``vtkXMLPolyDataReader`` or ``meshio.read(path)``.
+    Apply. (Alternatively the Point Gaussian representation with Shader Preset =
+    Sphere, Scale By Array ticked and Scale Array = ``radius``.) From Python: VTK's
+    ``vtkXMLPolyDataReader`` (``pip install vtk``); the same reader and ``vtkGlyph3D``
+    with a radius-0.5 ``vtkSphereSource``, scaled by ``diameter``, draw the spheres.
 
     Parameters
     ----------

@@ -32,6 +32,10 @@ def _label(value: Any) -> str:
     return str(value)
 
 
+def _mean_of(sel: xr.Dataset, name: str) -> float:
+    return float(sel[name].mean()) if name in sel else math.nan
+
+
 def _fmt(x: float, digits: int = 3) -> str:
     return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
 
@@ -45,8 +49,8 @@ def tables(ds: xr.Dataset) -> str:
              "Bounds: " + ", ".join(f"{k} {v}" for k, v in BOUNDS.items()) + ".", "",
              "## Summary", "",
              "| cell | N (mean) | layers | phi mean ± std | CV | paper mean ± std | "
-             "ours − paper | wall time per pack (s) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "ours − paper | Z | order | wall time per pack (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     total = float(ds.wall_time.sum())
     for c in cells:
         sel = ds.sel(**c["where"])
@@ -55,13 +59,20 @@ def tables(ds: xr.Dataset) -> str:
         std = float(np.std(phi, ddof=1)) if phi.size > 1 else math.nan
         ref_text = f"{ref.mean:.3f} ± {ref.std:.3f} ({ref.example})" if ref else "–"
         diff = f"{phi.mean() - ref.mean:+.3f}" if ref else "–"
+        z = _mean_of(sel, "coordination_no_rattlers")
+        order_name = "psi6" if c["scene"].domain.dimension == 2 else "q6"
+        order = _mean_of(sel, order_name)
+        order_text = f"{order_name} {_fmt(order)}" if not math.isnan(order) else "–"
         lines.append(
             f"| {c['name']} | {sel.n_particles.values.mean():.0f} | "
             f"{sel.n_layers.values.mean():.1f} | {phi.mean():.3f} ± {_fmt(std)} | "
-            f"{_fmt(std / phi.mean())} | {ref_text} | {diff} | "
+            f"{_fmt(std / phi.mean())} | {ref_text} | {diff} | {_fmt(z, 2)} | {order_text} | "
             f"{sel.wall_time.values.mean():.2f} |")
     lines += ["", f"Total wall time of all packs: {total:.0f} s (sum over packs; "
-                  "divide by the workers for the elapsed time).", ""]
+                  "divide by the workers for the elapsed time).",
+              "Z: mean coordination without rattlers (contacts: gap <= 1e-3 min(r_i, r_j)); "
+              "order: mean |psi6_i| (2D, 6 nearest) or mean q6_i (3D, 12 nearest), from "
+              "pypack.analysis.", ""]
     for c in cells:
         sel = ds.sel(**c["where"])
         ref = paper_cell(c["scene"])

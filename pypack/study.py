@@ -37,6 +37,7 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
+from .analysis import pack_measures
 from .errors import ParameterError, PypackError
 from .io import AXES, global_attributes, write_dataset
 from .scene import Scene, set_dotted
@@ -205,6 +206,7 @@ def _run_task(task: Task) -> dict[str, Any]:
     seed = np.random.SeedSequence(task.seed, spawn_key=(*task.cell_index, task.pack))
     pack = generate(scene, seed=seed, threads=task.threads)
     ds = pack.to_dataset()
+    ds.attrs["measures_json"] = json.dumps(pack_measures(pack))
     ds.attrs["cell_index"] = json.dumps(list(task.cell_index))
     ds.attrs["pack"] = task.pack
     write_dataset(ds, task.part)
@@ -347,6 +349,14 @@ def combine(study: Study, tasks: list[Task]) -> xr.Dataset:
         if name in ("n_particles", "n_layers", "steps", "particle_steps"):
             arr = arr.astype(np.int64)
         data[name] = (dims, arr.reshape(shape), {"units": units, "long_name": long_name})
+    # Structure measures (pypack.analysis.pack_measures); keys differ between 2D and 3D,
+    # so a cell without one gets NaN.
+    measures = [json.loads(p.attrs.get("measures_json", "{}")) for p in parts]
+    names = list(dict.fromkeys(k for m in measures for k in m))
+    for name in names:
+        _, units, long_name = next(m[name] for m in measures if name in m)
+        values = np.array([m[name][0] if name in m else np.nan for m in measures], dtype=float)
+        data[name] = (dims, values.reshape(shape), {"units": units, "long_name": long_name})
     for a, axis in enumerate(AXES):
         cols = [p[axis].values if axis in p else np.full(p.sizes["particle"], np.nan)
                 for p in parts]

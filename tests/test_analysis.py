@@ -103,7 +103,7 @@ def test_psi6_is_one_on_a_perfect_triangular_patch(neighbours: str) -> None:
     np.testing.assert_allclose(h.per_particle[inner], 1.0, atol=1e-12)
     assert np.all(h.n_neighbours[inner] == 6)
     assert h.crystalline[inner].all()
-    assert abs(abs(h.complex[inner].mean()) - 1.0) < 1e-12
+    assert abs(abs(h.psi6[inner].mean()) - 1.0) < 1e-12
     if neighbours == "nearest":
         assert 0.5 < h.mean < 1.0                 # edge particles lower it
     else:                                         # any subset of lattice bonds gives 1
@@ -197,7 +197,7 @@ def test_hexatic_matches_brute_force_reference() -> None:
     v = pos[nb] - pos[:, None, :]
     psi = np.exp(6j * np.arctan2(v[..., 1], v[..., 0])).mean(axis=1)
     h = analysis.hexatic(pos, 0.01)
-    np.testing.assert_allclose(h.complex, psi, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(h.psi6, psi, rtol=0, atol=1e-12)
     assert h.mean == pytest.approx(np.abs(psi).mean(), rel=1e-12)
     assert h.order == pytest.approx(abs(psi.mean()), rel=1e-12)
 
@@ -224,7 +224,7 @@ def test_agreement_with_freud() -> None:
     hx.compute((freud.box.Box.square(10.0), np.column_stack([pos2 - 0.5, np.zeros(1500)])),
                neighbors={"num_neighbors": 6})
     h = analysis.hexatic(pos2, 0.01)
-    np.testing.assert_allclose(h.complex, hx.particle_order, atol=2e-3)
+    np.testing.assert_allclose(h.psi6, hx.particle_order, atol=2e-3)
     np.testing.assert_allclose(h.per_particle, np.abs(hx.particle_order), atol=2e-3)
 
 

@@ -83,7 +83,8 @@ def test_stop_rules():
 def test_gaussian_radii_follow_the_truncated_law():
     """With layers.keep_radius the placed radii of a Gaussian pack follow the truncated
     law: within [min, max], its mean and std within 4 standard errors."""
-    s = small_scene(2, **{"layers.keep_radius": True, "particles.distribution": "gaussian", "particles.mean": 0.01,
+    s = small_scene(2, **{"layers.keep_radius": True, "particles.distribution": "gaussian",
+                          "particles.mean": 0.01,
                           "particles.std": 0.002, "particles.min": 0.008,
                           "particles.max": 0.014, "domain.length": 1.0,
                           "layers.thickness": 0.1, "dynamics.settle_time": 0.05,

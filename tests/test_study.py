@@ -44,7 +44,12 @@ seed = 11
 
 [sweep.radii]
 congruent = { "particles.distribution" = "congruent" }
-gaussian = { "particles.distribution" = "gaussian", "particles.mean" = 0.01, "particles.std" = 0.001, "particles.min" = 0.008, "particles.max" = 0.012 }
+[sweep.radii.gaussian]
+"particles.distribution" = "gaussian"
+"particles.mean" = 0.01
+"particles.std" = 0.001
+"particles.min" = 0.008
+"particles.max" = 0.012
 """
 
 #: Per-pack variables that measure the run, not the pack: they differ between runs.

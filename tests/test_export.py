@@ -1,0 +1,271 @@
+"""Exports: the LAMMPS data file parsed back (and read by LAMMPS when installed), the
+VTK PolyData file parsed as XML and read by VTK (when installed), CSV round trip."""
+
+from __future__ import annotations
+
+import base64
+import importlib.util
+import math
+import os
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import small_scene
+
+import pypack
+from pypack import export
+
+
+@pytest.fixture(scope="module", params=[2, 3], ids=["2d", "3d"])
+def pack(request: pytest.FixtureRequest) -> pypack.Pack:
+    return pypack.generate(small_scene(request.param), seed=4)
+
+
+def xyz(pack: pypack.Pack) -> np.ndarray:
+    pos = pack.positions
+    return np.column_stack([pos, np.zeros(len(pos))]) if pos.shape[1] == 2 else pos
+
+
+# ---------------------------------------------------------------------------------------
+# LAMMPS
+# ---------------------------------------------------------------------------------------
+
+
+def parse_lammps(path: Path) -> dict[str, object]:
+    """A small independent reader of the data file: header, box, sections."""
+    lines = path.read_text().splitlines()
+    out: dict[str, object] = {"comment": lines[0], "box": {}}
+    sections: dict[str, list[list[float]]] = {}
+    current = None
+    for line in lines[1:]:
+        text = line.split("#")[0].strip()
+        if not text:
+            continue
+        words = text.split()
+        if words[-1] == "atoms":
+            out["atoms"] = int(words[0])
+        elif words[-2:] == ["atom", "types"]:
+            out["types"] = int(words[0])
+        elif len(words) == 4 and words[2].endswith("lo"):
+            out["box"][words[2][0]] = (float(words[0]), float(words[1]))  # type: ignore[index]
+        elif words[0] in ("Atoms", "Velocities"):
+            current = words[0]
+            sections[current] = []
+        else:
+            assert current is not None, line
+            sections[current].append([float(w) for w in words])
+    out.update({k: np.array(v) for k, v in sections.items()})
+    return out
+
+
+def test_lammps_data_file_parsed_back(pack: pypack.Pack, tmp_path: Path) -> None:
+    path = export.to_lammps(pack, tmp_path / "pack.data")
+    d = parse_lammps(path)
+    n = len(pack.radii)
+    assert d["atoms"] == n and d["types"] == 1
+    atoms = d["Atoms"]
+    assert isinstance(atoms, np.ndarray) and atoms.shape == (n, 7)
+    np.testing.assert_array_equal(atoms[:, 0], np.arange(1, n + 1))
+    np.testing.assert_array_equal(atoms[:, 1], 1)
+    np.testing.assert_array_equal(atoms[:, 2], 2 * pack.radii)          # exact: %.17g
+    np.testing.assert_array_equal(atoms[:, 3], pack.scene.particles.density)
+    np.testing.assert_array_equal(atoms[:, 4:7], xyz(pack))
+    box = d["box"]
+    assert isinstance(box, dict)
+    dom = pack.scene.domain
+    assert box["x"] == (0.0, dom.length)
+    pos = xyz(pack)
+    for axis, name in enumerate("xyz"):
+        lo, hi = box[name]
+        assert np.all((pos[:, axis] >= lo) & (pos[:, axis] <= hi))
+    if dom.dimension == 2:
+        assert box["z"][0] < 0.0 < box["z"][1]          # thin z box around z = 0
+    else:
+        assert box["y"] == (0.0, dom.width)
+    assert "Velocities" not in d
+
+
+def test_lammps_velocities_section(pack: pypack.Pack, tmp_path: Path) -> None:
+    d = parse_lammps(export.to_lammps(pack, tmp_path / "pack.data", velocities=True))
+    vel = d["Velocities"]
+    assert isinstance(vel, np.ndarray)
+    dim = pack.scene.domain.dimension
+    np.testing.assert_array_equal(vel[:, 1:1 + dim], pack.velocities)
+    assert pack.spins is not None
+    spins = vel[:, 6] if dim == 2 else vel[:, 4:7]
+    np.testing.assert_array_equal(spins, pack.spins)
+
+
+def lammps_command() -> tuple[list[str], dict[str, str]] | None:
+    """The LAMMPS executable of this environment (pip's ``lammps`` wheel), or None."""
+    lmp = Path(sys.executable).parent / "lmp"
+    exe = str(lmp) if lmp.exists() else shutil.which("lmp")
+    if exe is None:
+        return None
+    libs = [str(Path(sys.prefix) / "lib")]
+    spec = importlib.util.find_spec("lammps")
+    if spec is not None and spec.submodule_search_locations:
+        libs += list(spec.submodule_search_locations)
+    env = dict(os.environ, OMP_NUM_THREADS="1",
+               LD_LIBRARY_PATH=os.pathsep.join([*libs, os.environ.get("LD_LIBRARY_PATH", "")]))
+    return [exe], env
+
+
+@pytest.mark.skipif(lammps_command() is None, reason="LAMMPS (lmp) is not installed")
+def test_lammps_reads_the_data_file(pack: pypack.Pack, tmp_path: Path) -> None:
+    data = export.to_lammps(pack, tmp_path / "pack.data", velocities=True)
+    dim = pack.scene.domain.dimension
+    dump = tmp_path / "atoms.dump"
+    script = "\n".join([
+        "units si",
+        f"dimension {dim}",
+        "boundary f f p" if dim == 2 else "boundary f f f",
+        "atom_style sphere",
+        f"read_data {data}",
+        "comm_modify vel yes",
+        "pair_style gran/hooke 1.0e5 NULL 0.0 NULL 0.2 0",
+        "pair_coeff * *",
+        "fix 1 all nve/sphere",
+        *(["fix 2 all enforce2d"] if dim == 2 else []),
+        "timestep 1.0e-6",
+        f"write_dump all custom {dump} id radius mass x y z vx vy vz "
+        "modify sort id format float %.17g",
+        "run 0",
+    ]) + "\n"
+    (tmp_path / "in.check").write_text(script)
+    cmd, env = lammps_command()  # type: ignore[misc]
+    run = subprocess.run([*cmd, "-in", "in.check", "-log", "none", "-nocite"], cwd=tmp_path,
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    assert "ERROR" not in run.stdout and "Lost atoms" not in run.stdout
+    atoms = np.loadtxt(dump, skiprows=9)
+    n = len(pack.radii)
+    assert atoms.shape == (n, 9)
+    np.testing.assert_array_equal(atoms[:, 0], np.arange(1, n + 1))
+    np.testing.assert_allclose(atoms[:, 1], pack.radii, rtol=1e-15)
+    mass = 4.0 / 3.0 * math.pi * pack.radii**3 * pack.scene.particles.density
+    np.testing.assert_allclose(atoms[:, 2], mass, rtol=1e-14)   # pypack's sphere mass
+    np.testing.assert_allclose(atoms[:, 3:6], xyz(pack), rtol=1e-15, atol=1e-300)
+    np.testing.assert_allclose(atoms[:, 6:6 + dim], pack.velocities, rtol=1e-15)
+
+
+# ---------------------------------------------------------------------------------------
+# VTK
+# ---------------------------------------------------------------------------------------
+
+
+def parse_vtp(path: Path) -> dict[str, np.ndarray]:
+    """DataArrays of a .vtp file by name, decoding ASCII or base64 (UInt64 header)."""
+    root = ET.parse(path).getroot()
+    assert root.tag == "VTKFile" and root.get("type") == "PolyData"
+    assert root.get("header_type") == "UInt64" and root.get("byte_order") == "LittleEndian"
+    piece = root.find("PolyData/Piece")
+    assert piece is not None
+    types = {"Float64": "<f8", "Int32": "<i4", "Int64": "<i8"}
+    out: dict[str, np.ndarray] = {"_n": np.array(int(piece.get("NumberOfPoints", -1)))}
+    for arr in piece.iter("DataArray"):
+        dtype = np.dtype(types[arr.get("type", "")])
+        comps = int(arr.get("NumberOfComponents", "1"))
+        text = (arr.text or "").strip()
+        if arr.get("format") == "binary":
+            raw = base64.b64decode(text)
+            size = int(np.frombuffer(raw[:8], "<u8")[0])
+            values = np.frombuffer(raw[8:8 + size], dtype)
+            assert len(raw) == 8 + size
+        else:
+            values = np.array(text.split(), dtype=dtype)
+        out[arr.get("Name", "")] = values.reshape(-1, comps) if comps > 1 else values
+    return out
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+def test_vtk_file_parsed_back(pack: pypack.Pack, tmp_path: Path, binary: bool) -> None:
+    path = export.to_vtk(pack, tmp_path / "pack.vtp", binary=binary)
+    arrays = parse_vtp(path)
+    n = len(pack.radii)
+    assert int(arrays["_n"]) == n
+    np.testing.assert_array_equal(arrays["Points"], xyz(pack))
+    np.testing.assert_array_equal(arrays["radius"], pack.radii)
+    np.testing.assert_array_equal(arrays["diameter"], 2 * pack.radii)
+    np.testing.assert_array_equal(arrays["layer"], pack.layer)
+    np.testing.assert_array_equal(arrays["connectivity"], np.arange(n))
+    np.testing.assert_array_equal(arrays["offsets"], np.arange(1, n + 1))
+    dim = pack.scene.domain.dimension
+    np.testing.assert_array_equal(arrays["velocity"][:, :dim], pack.velocities)
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+def test_vtk_reader_and_sphere_glyphs(pack: pypack.Pack, tmp_path: Path, binary: bool) -> None:
+    io_xml = pytest.importorskip("vtkmodules.vtkIOXML")
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkFiltersCore import vtkGlyph3D
+    from vtkmodules.vtkFiltersSources import vtkSphereSource
+
+    path = export.to_vtk(pack, tmp_path / "pack.vtp", binary=binary)
+    reader = io_xml.vtkXMLPolyDataReader()
+    reader.SetFileName(str(path))
+    reader.Update()
+    assert reader.GetErrorCode() == 0
+    poly = reader.GetOutput()
+    n = len(pack.radii)
+    assert poly.GetNumberOfPoints() == n and poly.GetNumberOfVerts() == n
+    np.testing.assert_array_equal(vtk_to_numpy(poly.GetPoints().GetData()), xyz(pack))
+    np.testing.assert_array_equal(vtk_to_numpy(poly.GetPointData().GetArray("radius")),
+                                  pack.radii)
+    # what ParaView's Glyph filter does: radius-0.5 spheres scaled by the diameter
+    poly.GetPointData().SetActiveScalars("diameter")
+    sphere = vtkSphereSource()
+    sphere.SetRadius(0.5)
+    sphere.SetThetaResolution(16)
+    sphere.SetPhiResolution(17)                   # vertices on the equator and poles
+    glyph = vtkGlyph3D()
+    glyph.SetInputData(poly)
+    glyph.SetSourceConnection(sphere.GetOutputPort())
+    glyph.SetScaleModeToScaleByScalar()
+    glyph.SetScaleFactor(1.0)
+    glyph.OrientOff()
+    glyph.Update()
+    bounds = np.array(glyph.GetOutput().GetBounds()).reshape(3, 2)
+    pos, r = xyz(pack), pack.radii
+    np.testing.assert_allclose(bounds[:, 0], (pos - r[:, None]).min(axis=0), atol=1e-6)
+    np.testing.assert_allclose(bounds[:, 1], (pos + r[:, None]).max(axis=0), atol=1e-6)
+
+
+# ---------------------------------------------------------------------------------------
+# CSV and dispatch
+# ---------------------------------------------------------------------------------------
+
+
+def test_csv_round_trip(pack: pypack.Pack, tmp_path: Path) -> None:
+    path = export.to_csv(pack, tmp_path / "pack.csv")
+    lines = path.read_text().splitlines()
+    dim = pack.scene.domain.dimension
+    assert lines[0].startswith("# pypack") and "units" in lines[1] and " m" in lines[1]
+    assert lines[2] == "id," + ",".join(a + "_m" for a in "xyz"[:dim]) + ",radius_m,layer"
+    table = np.loadtxt(path, delimiter=",", skiprows=3)
+    n = len(pack.radii)
+    np.testing.assert_array_equal(table[:, 0], np.arange(1, n + 1))
+    np.testing.assert_array_equal(table[:, 1:1 + dim], pack.positions)
+    np.testing.assert_array_equal(table[:, 1 + dim], pack.radii)
+    np.testing.assert_array_equal(table[:, 2 + dim], pack.layer)
+
+
+def test_export_dispatch_and_netcdf_input(tmp_path: Path) -> None:
+    pack = pypack.generate(small_scene(2), seed=2)
+    nc = tmp_path / "pack.nc"
+    pack.to_netcdf(str(nc))
+    for fmt, suffix in export.SUFFIXES.items():
+        out = export.export(str(nc), fmt)               # default path: the .nc's stem
+        assert out == nc.with_suffix(suffix) and out.exists()
+        assert not out.with_name(out.name + ".part").exists()
+    explicit = export.export(pack, "vtk", tmp_path / "b.vtp", binary=True)
+    assert 'format="binary"' in explicit.read_text()
+    with pytest.raises(pypack.ParameterError, match="format"):
+        export.export(pack, "xyz", tmp_path / "x")
+    with pytest.raises(pypack.ParameterError, match="Pack"):
+        export.to_csv(object(), tmp_path / "x.csv")
