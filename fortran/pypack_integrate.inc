@@ -225,6 +225,9 @@
   !> damping (coefficients from pair_coefficients), sliding friction and its moments
   !> (the law of contact_law, written out for the hot loop), and the near-field force
   !> within its cut-off. The Fortran unit tests check both against hand-computed forces.
+  !> Two passes over the row, in chunks: a branch-free pass gathers the listed pairs that
+  !> touch, then the contact law runs on those only (half of a row's pairs are within
+  !> the skin but not touching); the near-field pass runs only when the scene has one.
   !> Explicit-shape dummies (w and tq assumed-size: untouched with rotations off) let
   !> the compiler address them with unit stride.
   subroutine pair_row(p, i, n, x, v, w, r, inv_r, start, items, pair_k, pair_d, f, tq, &
@@ -235,7 +238,9 @@
     integer, intent(in) :: start(n + 1), items(*)
     real(dp), intent(in) :: pair_k(*), pair_d(*)
     real(dp), intent(inout) :: f(nd, n), tq(ns, *), step_overlap
-    integer :: j, k
+    integer, parameter :: chunk = 64
+    integer :: j, k, c, nc, k0, kend, ck(chunk)
+    real(dp) :: cd2(chunk)
     real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), nvec(nd), dv(nd), u(nd), fi(nd), fvec(nd), &
                 mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, sq, fn, speed2, fnear, rc2, &
                 overlap
@@ -249,13 +254,25 @@
     if (p%rotations) wi = ri * w(:, i)
     rc2 = p%cutoff**2
     overlap = step_overlap
-    do k = start(i), start(i + 1) - 1
-      j = items(k)
-      dx = x(:, j) - xi
-      d2 = sum(dx * dx)
-      rj = r(j)
-      rs = ri + rj
-      if (d2 < rs * rs) then
+    kend = start(i + 1) - 1
+    do k0 = start(i), kend, chunk
+      nc = 0
+      do k = k0, min(kend, k0 + chunk - 1)
+        j = items(k)
+        dx = x(:, j) - xi
+        d2 = sum(dx * dx)
+        rs = ri + r(j)
+        ck(nc + 1) = k
+        cd2(nc + 1) = d2
+        nc = nc + merge(1, 0, d2 < rs * rs)
+      end do
+      do c = 1, nc
+        k = ck(c)
+        j = items(k)
+        dx = x(:, j) - xi
+        d2 = cd2(c)
+        rj = r(j)
+        rs = ri + rj
         d = sqrt(d2)
         nvec = dx * (1.0_dp / d)
         delta = rs - d                                          ! SPEC 2: delta > 0
@@ -284,16 +301,21 @@
         end if
         fi = fi + fvec
         f(:, j) = f(:, j) - fvec
-      end if
-      if (p%use_nearfield) then
+      end do
+    end do
+    if (p%use_nearfield) then
+      do k = start(i), kend
+        j = items(k)
+        dx = x(:, j) - xi
+        d2 = sum(dx * dx)
         if (d2 < rc2) then
           d = sqrt(d2)
           fnear = nearfield_force(d, p%alpha1, p%beta1, p%alpha2, p%beta2) / d
           fi = fi + fnear * dx
           f(:, j) = f(:, j) - fnear * dx
         end if
-      end if
-    end do
+      end do
+    end if
     step_overlap = overlap
     f(:, i) = f(:, i) + fi
     if (p%rotations) tq(:, i) = tq(:, i) + ti

@@ -14,13 +14,18 @@ and the recipe stay, so the bed structure is the same; the cost must stay flat, 
 A bed is built from a jittered lattice of particles about half a diameter apart
 (:func:`lattice_gas`), which falls under ten times the scene's gravity with strong
 contact damping and then comes to rest under the scene's gravity with extra drag
-(:func:`settle_bed`): about 4.4 contacts per sphere, a few surface spheres still
+(:func:`settle_bed`): 4.6 to 5.2 contacts per sphere, a few surface spheres still
 rolling. Nothing is cached on disk.
 
 Every figure is the median of ``repeats`` runs, and the runs of all cases are
 interleaved (case A, B, C, A, B, C, ...), so that a machine that slows down or speeds up
 during the benchmark shifts all cases alike. Ratios are taken against a baseline
-measured in the same run, because absolute speeds of a shared machine are noisy.
+measured in the same run, because absolute speeds of a shared machine are noisy. Each
+run also gives its speed per second of process CPU time, which other processes on the
+machine disturb much less (with 2 threads it is the speed per core); whether omitting a
+physics term makes a run faster is judged on it. With more threads than idle cores,
+OpenMP waits at every step for a descheduled thread: quote 2-thread figures only from an
+idle machine (the table's first line gives the load average).
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from .core import neighbour_pairs, simulate
+from .physics import scene_collision_time, time_step
 from .scene import Scene
 
 #: Example 5.3 of the paper (SPEC section 5): 3D, congruent spheres r = 0.02 m.
@@ -112,6 +118,38 @@ def available_cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:   # not Linux
         return os.cpu_count() or 1
+
+
+def _cpu_times() -> tuple[float, float] | None:
+    """(idle, total) jiffies of all CPUs from /proc/stat, or None off Linux."""
+    try:
+        with open("/proc/stat", encoding="utf-8") as fh:
+            fields = [float(v) for v in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return fields[3] + (fields[4] if len(fields) > 4 else 0.0), sum(fields[:8])
+
+
+def idle_cores(window: float = 0.2) -> int:
+    """Cores idle right now (at least 1): the idle share of /proc/stat over ``window`` s.
+
+    The set-up runs use these: an OpenMP team larger than the idle cores waits at every
+    step's barrier for a descheduled thread and runs several times slower than one thread.
+    Without /proc/stat, the usable cores minus the 1-minute load average.
+    """
+    cores = available_cores()
+    first = _cpu_times()
+    if first is not None:
+        time.sleep(window)
+        second = _cpu_times()
+        if second is not None and second[1] > first[1]:
+            idle = (second[0] - first[0]) / (second[1] - first[1])
+            return max(1, min(cores, round(idle * (os.cpu_count() or cores))))
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        load = 0.0
+    return max(1, cores - round(load))
 
 
 def machine_info() -> dict[str, Any]:
@@ -240,14 +278,18 @@ def _zero_spins(n: int, dim: int) -> np.ndarray:
 
 
 def settle_bed(positions: np.ndarray, radii: np.ndarray, scene: Scene, *,
-               fall_time: float = 0.4, rest_time: float = 0.4,
+               fall_time: float = 0.4, rest_time: float = 0.4, dt_factor: float = 2.0,
                threads: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Let particles fall into a dense bed and come to rest (not the paper's Algorithm 1).
 
     Two stages of :func:`pypack.simulate`, both with rotations on and damping ratio
     max(xi, 0.5): ``fall_time`` under ten times the scene's gravity, then ``rest_time``
     under the scene's gravity with ten times its drag (at least 0.05 N s/m), in which
-    the surface spheres roll into pockets and stop.
+    the surface spheres roll into pockets and stop. The set-up step is up to
+    ``dt_factor`` times the scene's, but at most a quarter of the Hertz collision time
+    (SPEC eq. 23) at the free-fall speed from the top of the start, and never below the
+    scene's own step: about 2e-4 s for the 3D bed of example 5.3, 1e-4 s (the scene's) for the
+    2D bed of example 5.1. The bed is only a starting state for timing.
 
     Parameters
     ----------
@@ -257,19 +299,25 @@ def settle_bed(positions: np.ndarray, radii: np.ndarray, scene: Scene, *,
     scene : Scene
         Material, forces and domain of the bed.
     fall_time, rest_time : float, s
+    dt_factor : float
+        Set-up time step in units of the scene's.
     threads : int, optional
-        OpenMP threads of the set-up runs (all usable cores by default).
+        OpenMP threads of the set-up runs (:func:`idle_cores` by default).
 
     Returns
     -------
     positions, velocities, spins
         (N, dim), (N, dim) and (N,) in 2D or (N, 3) in 3D, the state at the end.
     """
-    threads = available_cores() if threads is None else threads
+    threads = idle_cores() if threads is None else threads
     dim = positions.shape[1]
+    g_fall = 10.0 * scene.forces.gravity
+    v_fall = math.sqrt(2.0 * g_fall * float(np.max(positions[:, -1])))
+    dt = time_step(scene)
+    dt = max(dt, min(dt_factor * dt, 0.25 * scene_collision_time(scene, v_fall)))
     fall = scene.replace(**{"material.damping": max(scene.material.damping, 0.5),
-                            "dynamics.rotations": True,
-                            "forces.gravity": 10.0 * scene.forces.gravity})
+                            "dynamics.rotations": True, "dynamics.dt": dt,
+                            "forces.gravity": g_fall})
     rest = fall.replace(**{"forces.gravity": scene.forces.gravity,
                            "forces.drag": max(10.0 * scene.forces.drag, 0.05)})
     x = positions
@@ -297,7 +345,7 @@ def build_bed(dim: int = 3, lateral: float = 1.0, n: int | None = None, seed: in
     seed : int
         Seed of the lattice jitter: the same seed gives the same bed on the same build.
     threads : int, optional
-        OpenMP threads of the set-up (all usable cores by default).
+        OpenMP threads of the set-up (:func:`idle_cores` by default).
 
     Returns
     -------
@@ -331,16 +379,22 @@ def time_run(bed: Bed, scene: Scene, steps: int, threads: int = 1) -> dict[str, 
     Returns
     -------
     dict
-        ``wall_time_s`` (the compiled call only), ``particle_steps``, ``rebuilds``,
-        ``mps`` (million particle-steps per second).
+        ``wall_time_s`` (the compiled call only), ``cpu_time_s`` (CPU time of the process
+        over the whole call, all threads), ``particle_steps``, ``rebuilds``, ``mps``
+        (million particle-steps per second of wall time) and ``cpu_mps`` (per second of
+        CPU time: insensitive to other processes taking the cores away, and with several
+        threads the throughput per core).
     """
     dt = float(scene.dynamics.dt)
+    cpu0 = time.process_time()
     state = simulate(bed.positions, bed.velocities, bed.radii, scene, steps * dt,
                      spins=bed.spins, threads=threads)
+    cpu = time.process_time() - cpu0
     info = state.info
-    return {"wall_time_s": info["wall_time_s"], "particle_steps": info["particle_steps"],
-            "rebuilds": info["rebuilds"],
-            "mps": info["particle_steps"] / info["wall_time_s"] / 1e6}
+    return {"wall_time_s": info["wall_time_s"], "cpu_time_s": cpu,
+            "particle_steps": info["particle_steps"], "rebuilds": info["rebuilds"],
+            "mps": info["particle_steps"] / info["wall_time_s"] / 1e6,
+            "cpu_mps": info["particle_steps"] / cpu / 1e6}
 
 
 @dataclass(frozen=True)
@@ -376,6 +430,7 @@ def _row(group: str, case: str, c: _Case, runs: list[dict[str, Any]],
         "group": group, "case": case, "dim": c.bed.dim, "n": c.bed.n, "steps": c.steps,
         "threads": c.threads, "mps": mps, "ns_per_particle_step": 1e3 / mps,
         "ratio": mps / base if base else 1.0, "runs_mps": speeds,
+        "cpu_mps": statistics.median(r["cpu_mps"] for r in runs),
         "rebuilds": int(statistics.median(r["rebuilds"] for r in runs)),
         "contacts": contacts[id(c.bed)], "note": note,
     }
@@ -403,7 +458,8 @@ def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> 
     list of dict
         One row per figure: ``group`` ("3D bed", "2D bed", "physics", "scaling"),
         ``case``, ``dim``, ``n``, ``steps``, ``threads``, ``mps`` (million
-        particle-steps per second, median), ``ns_per_particle_step``, ``ratio`` (speed
+        particle-steps per second of wall time, median), ``cpu_mps`` (the same per second
+        of process CPU time, median), ``ns_per_particle_step``, ``ratio`` (wall speed
         against the group's baseline, its first row; in "scaling" the cost per
         particle-step against the smallest bed's, 1 = flat), ``runs_mps`` (every run),
         ``rebuilds`` (neighbour-list builds per run, median), ``contacts`` (contacts per
@@ -479,6 +535,7 @@ def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> 
                           (f"{dim}d-norot-2", "rotations off, 2 threads")):
             rows.append(_row(group, case, by_key[key], runs[key], base, contacts))
     base = speed("3d-rot-1")
+    base_cpu = statistics.median(r["cpu_mps"] for r in runs["3d-rot-1"])
     near = (f"alpha1 = {NEARFIELD_ALPHA1:g}, beta1 = {NEARFIELD_BETA1:g}, "
             f"cutoff = {NEARFIELD_CUTOFF_RADII:g} r")
     for key, case, omits in (("3d-rot-1", "all on (rotations, friction, drag)", None),
@@ -487,10 +544,12 @@ def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> 
                              ("3d-norot-1", "rotations off", True),
                              ("3d-near-1", "near-field on", False)):
         row = _row("physics", case, by_key[key], runs[key], base, contacts)
-        if omits is True:
-            row["note"] = "faster" if row["ratio"] > 1.0 else "NOT faster"
+        cpu_ratio = row["cpu_mps"] / base_cpu
+        if omits is True:       # judged on CPU time, which other processes disturb less
+            verdict = "faster" if cpu_ratio > 1.0 else "NOT faster"
+            row["note"] = f"{verdict}: x{cpu_ratio:.2f} per CPU-s"
         elif omits is False:
-            row["note"] = f"{near}; costs {1.0 / row['ratio'] - 1.0:+.0%}"
+            row["note"] = f"{near}; costs {1.0 / cpu_ratio - 1.0:+.0%} per CPU-s"
         rows.append(row)
     base_ns = None
     for b, key in zip(scaling, scale_keys, strict=True):
@@ -508,8 +567,11 @@ def format_table(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | None 
                  *, with_machine: bool = True) -> str:
     """The rows of :func:`run_bench` as a markdown table, under a line naming the machine.
 
-    The ratio column is the speed against the first row of each group; in the scaling
-    group it is the cost per particle-step against the smallest bed's (flat = 1.00).
+    The speeds are per second of wall time (median of the runs, every run listed); the
+    ratio column is the speed against the first row of each group, in the scaling group
+    the cost per particle-step against the smallest bed's (flat = 1.00); "per CPU-s" is
+    the median speed per second of process CPU time (all threads), which other processes
+    on the machine disturb much less.
 
     Parameters
     ----------
@@ -522,14 +584,15 @@ def format_table(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | None 
     """
     lines = [f"Machine: {format_machine(machine)}", ""] if with_machine else []
     head = ("| group | case | N | steps | threads | M particle-steps/s | ns / particle-step "
-            "| ratio | runs (M/s) | rebuilds | contacts / particle | note |")
-    lines += [head, "|" + "---|" * 12]
+            "| ratio | runs (M/s) | per CPU-s (M) | rebuilds | contacts / particle | note |")
+    lines += [head, "|" + "---|" * 13]
     for r in rows:
         runs = ", ".join(f"{s:.2f}" for s in r["runs_mps"])
         lines.append(
             f"| {r['group']} | {r['case']} | {r['n']} | {r['steps']} | {r['threads']} "
             f"| {r['mps']:.2f} | {r['ns_per_particle_step']:.0f} | {r['ratio']:.2f} "
-            f"| {runs} | {r['rebuilds']} | {r['contacts']:.2f} | {r['note']} |")
+            f"| {runs} | {r['cpu_mps']:.2f} | {r['rebuilds']} | {r['contacts']:.2f} "
+            f"| {r['note']} |")
     return "\n".join(lines)
 
 

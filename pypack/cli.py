@@ -86,7 +86,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import format_table, run_bench
 
-    rows = run_bench(quick=args.quick, repeats=args.repeats)
+    rows = run_bench(quick=args.quick, repeats=args.repeats, progress=sys.stderr.isatty())
     print(format_table(rows))
     return 0
 

@@ -68,6 +68,17 @@ def _spin_columns(spins: Any, n: int, dim: int) -> np.ndarray:
     return np.ascontiguousarray(arr).T
 
 
+def cell_order(positions: np.ndarray, cell: float) -> np.ndarray:
+    """A permutation that sorts particles by cell of edge ``cell`` (last axis slowest).
+
+    The compiled core walks neighbour rows in particle order; in cell order a row's
+    partners sit close in memory. Packs come out of RSA in random order within a layer,
+    which costs about twice the time per step at 1e5 particles.
+    """
+    keys = np.floor((positions - positions.min(axis=0)) / cell).astype(np.int64)
+    return np.lexsort(keys.T)      # lexsort: the last key (the vertical) is the primary
+
+
 def raise_for_status(status: int, scene: Scene, dt: float, steps: int,
                      max_overlap: float) -> None:
     """Turn a core status into an exception a user understands."""
@@ -138,6 +149,10 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     vfluid = np.zeros(3)
     vfluid[: len(frc.fluid_velocity)] = frc.fluid_velocity
     skin = dyn.skin * float(r.max()) if n else 1.0
+    # Run in cell order, return in the caller's order.
+    order = cell_order(x.T, 2.0 * float(r.max())) if n else np.zeros(0, dtype=np.int64)
+    x, v, w, r = (np.asfortranarray(x[:, order]), np.asfortranarray(v[:, order]),
+                  np.asfortranarray(w[:, order]) if rotations else w, r[order])
 
     t0 = time.perf_counter()
     steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
@@ -151,6 +166,11 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     wall = time.perf_counter() - t0
     raise_for_status(int(status), scene, dt, int(steps), float(max_overlap))
     keep = ke_step > 0
+    back = np.empty_like(order)
+    back[order] = np.arange(n)
+    x, v, r = x[:, back], v[:, back], r[back]
+    if rotations:
+        w = w[:, back]
     spins_out = None
     if rotations:
         spins_out = w[0].copy() if dim == 2 else np.ascontiguousarray(w.T)

@@ -192,6 +192,8 @@ def run_lammps(exe: Path, env: dict[str, str], infile: Path, workdir: Path) -> d
     assert loop is not None
     seconds, procs, steps, atoms = (float(loop[1]), int(loop[2]), int(loop[3]), int(loop[4]))
     builds = re.search(r"Neighbor list builds = (\d+)", text)
+    cpu_use = re.search(r"([0-9.]+)% CPU use", text)
+    cpu_fraction = float(cpu_use[1]) / 100.0 if cpu_use else 1.0
     breakdown = {}
     for name in ("Pair", "Neigh", "Comm", "Output", "Modify", "Other"):
         hit = re.search(rf"^{name}\s*\|.*?\|.*?\|.*?\|.*?\|\s*([0-9.]+)\s*$", text, re.M)
@@ -199,17 +201,21 @@ def run_lammps(exe: Path, env: dict[str, str], infile: Path, workdir: Path) -> d
             breakdown[name] = float(hit[1])
     return {"seconds": seconds, "procs": procs, "steps": steps, "atoms": atoms,
             "mps": atoms * steps / seconds / 1e6,
+            "cpu_mps": atoms * steps / (seconds * cpu_fraction) / 1e6,
             "rebuilds": int(builds[1]) if builds else None, "breakdown_pct": breakdown}
 
 
 def run_pypack(bed: Bed, steps: int) -> tuple[dict[str, Any], pypack.State]:
     """pypack on the same bed and steps, one thread."""
     scene = bed.scene
+    cpu0 = time.process_time()
     state = pypack.simulate(bed.positions, bed.velocities, bed.radii, scene,
                             steps * float(scene.dynamics.dt), spins=bed.spins, threads=1)
+    cpu = time.process_time() - cpu0
     info = state.info
     return {"seconds": info["wall_time_s"], "steps": info["steps"], "atoms": bed.n,
             "mps": info["particle_steps"] / info["wall_time_s"] / 1e6,
+            "cpu_mps": info["particle_steps"] / cpu / 1e6,
             "rebuilds": info["rebuilds"]}, state
 
 
@@ -287,21 +293,25 @@ def main(argv: list[str] | None = None) -> int:
         checks[name] = compare_states(state, work / f"final.{name}.txt", bed)
 
     med = {k: statistics.median(r["mps"] for r in v) for k, v in results.items()}
+    cpu_med = {k: statistics.median(r["cpu_mps"] for r in v) for k, v in results.items()}
     print(f"Machine: {format_machine()}")
     print(f"pypack {pypack.__version__}, LAMMPS 22 Jul 2025 - Update 4 (pip lammps "
           f"2025.7.22.4.0), one core each; {bed.label}, {args.steps} steps, "
           f"median of {args.repeats} alternating runs; {contacts:.2f} contacts per "
           "sphere at the start\n")
     print("| code | contact law | M particle-steps/s (median) | runs | neighbour builds "
-          "| pypack / this |")
-    print("|---|---|---|---|---|---|")
+          "| pypack / this | per CPU-s (M) | pypack / this, CPU |")
+    print("|---|---|---|---|---|---|---|---|")
     for key, runs in results.items():
         law = "SPEC 2 (Hertz + Wellmann-Wriggers, continuous sliding)" if key == "pypack" \
             else laws[key]["pair"]
         speeds = ", ".join(f"{r['mps']:.2f}" for r in runs)
         print(f"| {'pypack' if key == 'pypack' else 'LAMMPS ' + key} | {law} | {med[key]:.2f} "
-              f"| {speeds} | {runs[0]['rebuilds']} | {med['pypack'] / med[key]:.2f} |")
-    print()
+              f"| {speeds} | {runs[0]['rebuilds']} | {med['pypack'] / med[key]:.2f} "
+              f"| {cpu_med[key]:.2f} | {cpu_med['pypack'] / cpu_med[key]:.2f} |")
+    print("\nM particle-steps/s per second of wall time; \"per CPU-s\" per second of CPU time "
+          "(LAMMPS: its loop time times its \"% CPU use\"), which other jobs on the machine "
+          "disturb less.\n")
     for name in names:
         bd = statistics.median(r["breakdown_pct"].get("Pair", float("nan"))
                                for r in results[name])
