@@ -52,12 +52,13 @@ contains
       hi(1:nd) = maxval(x, dim=2)
     end if
     cs = min_size
-    do
-      grid%ncell = 1
-      grid%ncell(1:nd) = int((hi(1:nd) - lo(1:nd)) / cs) + 1
-      if (product(real(grid%ncell, dp)) <= 4.0_dp * n + 64.0_dp) exit
+    ! Count cells in real arithmetic first: a stray particle far away must enlarge the
+    ! cells, not overflow the integer cell counts.
+    do while (product(aint((hi(1:nd) - lo(1:nd)) / cs) + 1.0_dp) > 4.0_dp * n + 64.0_dp)
       cs = cs * 1.25_dp
     end do
+    grid%ncell = 1
+    grid%ncell(1:nd) = int((hi(1:nd) - lo(1:nd)) / cs) + 1
     grid%cell_size = cs
     grid%origin = lo
     ntotal = product(grid%ncell)

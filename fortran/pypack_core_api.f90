@@ -7,7 +7,8 @@
 !> with rotations on (ns = 1 in 2D, 3 in 3D) and (ns, 0) with rotations off.
 subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young_wall, &
                   poisson_wall, damping, friction, wall_friction, gravity, drag, vfluid, alpha1, beta1, &
-                  alpha2, beta2, cutoff, dt, skin, max_overlap_bound, ke_stop, integrator, &
+                  alpha2, beta2, cutoff, dt, skin, max_overlap_bound, ke_stop, ke_stop_from, &
+                  integrator, &
                   nthreads, nsteps, nke, steps_done, nrebuilds, max_overlap, ke, ke_step, &
                   status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
@@ -24,7 +25,7 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
                                 friction, wall_friction, gravity, drag, alpha1, beta1, &
                                 alpha2, beta2, &
                                 cutoff, dt, skin, max_overlap_bound, ke_stop
-  integer(c_int), intent(in) :: integrator, nthreads, nsteps, nke
+  integer(c_int), intent(in) :: ke_stop_from, integrator, nthreads, nsteps, nke
   integer(c_int), intent(out) :: steps_done, nrebuilds, status
   real(c_double), intent(out) :: max_overlap
   real(c_double), intent(out) :: ke(nke)
@@ -68,6 +69,7 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
   p%skin = skin
   p%max_overlap = max_overlap_bound
   p%ke_stop = ke_stop
+  p%ke_stop_from = ke_stop_from
   p%integrator = integrator
   p%nthreads = max(1, nthreads)
   p%rotations = nw > 0

@@ -75,7 +75,7 @@
         isample = isample + 1
         next_sample = sample_step(isample)
       end if
-      if (p%ke_stop > 0.0_dp .and. mod(step, ke_stop_every) == 0) then
+      if (p%ke_stop > 0.0_dp .and. step >= p%ke_stop_from .and. mod(step, ke_stop_every) == 0) then
         energy = kinetic_energy(n, v, w, mass, r)
         if (energy < p%ke_stop * n) exit
       end if

@@ -29,6 +29,7 @@ module pypack_params
     real(dp) :: skin = 0.0_dp            !< Verlet skin, m
     real(dp) :: max_overlap = 0.1_dp     !< bound on delta / min(r_i, r_j) before status_overlap
     real(dp) :: ke_stop = 0.0_dp         !< end the stage when KE per particle < this, J (0: off)
+    integer :: ke_stop_from = 0          !< ... tested only from this step on (a layer's fall)
     integer :: integrator = integrator_algorithm2
     integer :: nthreads = 1
     logical :: rotations = .false.

@@ -65,6 +65,8 @@ def _spin_columns(spins: Any, n: int, dim: int) -> np.ndarray:
         np.array(spins, dtype=np.float64, order="C", copy=True)
     if arr.shape != (n, ns):
         raise ParameterError(f"spins must have shape ({n},) in 2D or ({n}, 3) in 3D")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError("spins must be finite")
     return np.ascontiguousarray(arr).T
 
 
@@ -84,6 +86,11 @@ def raise_for_status(status: int, scene: Scene, dt: float, steps: int,
     """Turn a core status into an exception a user understands."""
     if status == STATUS_OK:
         return
+    if status == STATUS_OVERLAP and steps == 0:
+        raise ParameterError(
+            f"positions: the initial configuration already overlaps (a pair, or a particle "
+            f"across a wall) by {max_overlap:.3g} of the smaller radius, beyond "
+            f"dynamics.max_overlap = {scene.dynamics.max_overlap:g}")
     if status in (STATUS_NONFINITE, STATUS_OVERLAP):
         what = ("the state became non-finite (NaN/Inf)" if status == STATUS_NONFINITE else
                 f"an overlap reached {max_overlap:.3g} of the smaller radius "
@@ -132,8 +139,9 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
         raise ParameterError("radii must be finite and > 0 m")
     x = _as_columns(positions, n, dim, "positions")
     v = _as_columns(velocities, n, dim, "velocities")
-    if not isinstance(duration, int | float) or not duration >= 0.0:
-        raise ParameterError(f"duration must be a number >= 0 s, got {duration!r}")
+    if (not isinstance(duration, int | float) or not duration >= 0.0
+            or not np.isfinite(duration)):
+        raise ParameterError(f"duration must be a finite number >= 0 s, got {duration!r}")
     if not isinstance(threads, int) or threads < 1:
         raise ParameterError(f"threads must be an integer >= 1, got {threads!r}")
     dyn = scene.dynamics
@@ -142,6 +150,17 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     w = _spin_columns(spins, n, dim) if rotations else np.zeros((ns, 0), order="F")
     dt = time_step(scene)
     nsteps = int(round(duration / dt))
+    if n == 0:
+        empty = np.zeros((0, dim))
+        return State(empty, empty.copy(), (np.zeros(0) if dim == 2 else np.zeros((0, 3)))
+                     if rotations else None,
+                     {"steps": 0, "wall_time_s": 0.0, "max_overlap": 0.0,
+                      "kinetic_energy": np.zeros(0), "kinetic_energy_steps": np.zeros(0, int),
+                      "rebuilds": 0, "particle_steps": 0, "dt": dt, "threads": threads})
+    # ke_stop is tested only once a new layer has had time to fall through its slab.
+    g = scene.forces.gravity
+    fall = np.sqrt(2.0 * scene.layers.thickness / g) if g > 0.0 else 0.0
+    ke_stop_from = int(np.ceil(fall / dt)) if dyn.ke_stop > 0.0 else 0
     mat, frc = scene.material, scene.forces
     nf = frc.nearfield
     box = np.zeros(3)
@@ -161,7 +180,8 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
         mat.damping, mat.friction,
         mat.friction if mat.wall_friction is None else mat.wall_friction, frc.gravity, frc.drag, vfluid,
         nf.alpha1, nf.beta1, nf.alpha2, nf.beta2, nf.cutoff,
-        dt, skin, dyn.max_overlap, dyn.ke_stop, INTEGRATORS[dyn.integrator], threads,
+        dt, skin, dyn.max_overlap, dyn.ke_stop, min(ke_stop_from, 2**31 - 1),
+        INTEGRATORS[dyn.integrator], threads,
         nsteps, KE_SAMPLES)
     wall = time.perf_counter() - t0
     raise_for_status(int(status), scene, dt, int(steps), float(max_overlap))

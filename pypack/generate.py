@@ -14,8 +14,8 @@ import numpy as np
 from ._version import __version__
 from .core import rng_state, rsa_layer, simulate
 from .domain import max_height, packing_density, surface_height
-from .errors import PypackError
-from .physics import time_step
+from .errors import ParameterError, PypackError
+from .physics import check_step, time_step
 from .scene import Scene
 
 
@@ -118,6 +118,11 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         max_layers = 4 * math.ceil(hd / (h0 * scene.layers.density)) + 10
     state = rng_state(seed)
     dt = time_step(scene)
+    check_step(scene, dt)
+    if scene.dynamics.settle_time < dt:
+        raise ParameterError(
+            f"dynamics.settle_time = {scene.dynamics.settle_time:g} s is shorter than the "
+            f"step dt = {dt:.3g} s: a settling stage would have no step")
     positions = np.zeros((0, dim))
     velocities = np.zeros((0, dim))
     radii = np.zeros(0)

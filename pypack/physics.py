@@ -56,7 +56,39 @@ def hertz_step(scene: Scene, vrel: float | None = None) -> float:
     return scene_collision_time(scene, vrel) / STEPS_PER_COLLISION
 
 
+def drag_step(scene: Scene) -> float:
+    """m_min / c_fluid, s: half the explicit stability limit 2 m / c of the drag term
+    (inf without drag). It rules only for very small particles (r ~ 1e-4 m here)."""
+    c = scene.forces.drag
+    if c <= 0.0:
+        return math.inf
+    return float(masses(np.array([scene.particles.r_min]), scene.particles.density)[0]) / c
+
+
 def time_step(scene: Scene) -> float:
-    """The scene's dt, s: the given number, or the Hertz step for ``dt = "auto"``."""
+    """The scene's dt, s: the given number, or for ``dt = "auto"`` the Hertz step t_c/5
+    of SPEC eq. 23, or the drag step m_min / c_fluid where that is shorter."""
     dt = scene.dynamics.dt
-    return hertz_step(scene) if dt == "auto" else float(dt)
+    return min(hertz_step(scene), drag_step(scene)) if dt == "auto" else float(dt)
+
+
+#: Largest dt / t_c accepted before a pack is generated: Algorithm 2 collisions gain
+#: energy from 0.315 t_c (xi = 0, workflows/stability); forward Euler is far worse.
+MAX_STEP_FRACTION = {"algorithm2": 1.0 / 3.0, "forward-euler": 1.0 / 20.0}
+
+
+def check_step(scene: Scene, dt: float) -> None:
+    """Raise UnstableStepError before a run whose dt is beyond the integrator's stable
+    fraction of the Hertz collision time (needs gravity and a layer thickness)."""
+    from .errors import UnstableStepError
+
+    if scene.forces.gravity <= 0.0:
+        return
+    tc = scene_collision_time(scene)
+    limit = MAX_STEP_FRACTION[scene.dynamics.integrator]
+    if dt > limit * tc:
+        raise UnstableStepError(
+            f"dynamics.dt = {dt:.3e} s is {dt / tc:.2f} t_c, beyond the stable "
+            f"{limit:.3g} t_c of {scene.dynamics.integrator} (t_c = {tc:.3e} s, SPEC eq. 23); "
+            f'the Hertz step t_c/5 is {tc / STEPS_PER_COLLISION:.3e} s: use a smaller '
+            'dynamics.dt or dt = "auto"')

@@ -72,8 +72,11 @@ def _check_value(key: str, value: Any, meta: dict[str, Any]) -> Any:
             if value not in meta["choices"]:
                 raise ParameterError(f"{key} = {value!r} is not allowed; use {_range_text(meta)}")
             return value
+        if not math.isfinite(value):
+            raise ParameterError(f"{key} = {value!r} must be a finite number; allowed "
+                                 f"{_range_text(meta)}")
         lo, hi = meta["lo"], meta["hi"]
-        bad = (math.isnan(value) or value < lo or value > hi
+        bad = (value < lo or value > hi
                or (meta["lo_open"] and value == lo) or (meta["hi_open"] and value == hi))
         if bad:
             raise ParameterError(f"{key} = {value!r} is out of range; allowed {_range_text(meta)}")
@@ -237,9 +240,11 @@ class Forces(_Section):
             object.__setattr__(self, "nearfield", NearField.from_dict(self.nearfield))
         fv = self.fluid_velocity
         if (not isinstance(fv, list | tuple) or not 2 <= len(fv) <= 3
-                or not all(isinstance(c, int | float) and not isinstance(c, bool) for c in fv)):
+                or not all(isinstance(c, int | float) and not isinstance(c, bool)
+                           and math.isfinite(c) for c in fv)):
             raise ParameterError(
-                f"forces.fluid_velocity must be a list of 2 (2D) or 3 (3D) numbers, m/s; got {fv!r}")
+                f"forces.fluid_velocity must be a list of 2 (2D) or 3 (3D) finite numbers, m/s; "
+                f"got {fv!r}")
         object.__setattr__(self, "fluid_velocity", tuple(float(c) for c in fv))
         super().__post_init__()
 
@@ -269,13 +274,17 @@ class Dynamics(_Section):
     settle_time: float = _spec(1.0, 0.0, lo_open=True, units="s")  #: per layer
     theta: float = _spec(0.0, 0.0, 1.0)
     integrator: str = _spec("algorithm2", choices=("algorithm2", "forward-euler"), kind=str)
-    skin: float = _spec(0.2, 0.0, lo_open=True)        #: Verlet skin, in units of r_max
+    skin: float = _spec(0.2, 0.0, 10.0, lo_open=True)  #: Verlet skin, in units of r_max
     max_overlap: float = _spec(0.1, 0.0, 1.0, lo_open=True)  #: bound on delta / r_min
     ke_stop: float = _spec(0.0, 0.0, units="J")        #: end a stage below this KE/particle
 
     def _check(self) -> None:
         if isinstance(self.dt, str) and self.dt != "auto":
             raise ParameterError(f"dynamics.dt must be a number > 0 s or \"auto\", got {self.dt!r}")
+        if not isinstance(self.dt, str) and self.dt > self.settle_time:
+            raise ParameterError(
+                f"dynamics.dt = {self.dt:g} s is longer than dynamics.settle_time = "
+                f"{self.settle_time:g} s: a settling stage would have no step")
         if self.theta != 0.0:
             raise ParameterError(
                 f"dynamics.theta = {self.theta:g} is not implemented; only theta = 0 "

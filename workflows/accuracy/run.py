@@ -26,11 +26,13 @@ Pack level
     The scene of scene.toml (example 5.2's material, forces and radius law in a
     0.4 m x 0.2 m box). Every setting is run with the same seeds (interleaved: seed 0 of
     every setting, then seed 1, ..., so that a change of machine load hits all settings
-    alike). The converged reference is dt = t_c / 50 with 2 s of settling per layer. The
-    error of a setting is the difference of its mean phi (and mean coordination number Z)
-    from the reference's, with a 95% Welch confidence interval; the cost is the CPU time
-    per pack (one thread). t_c is the scene's Hertz time (eq. 23, smallest particles,
-    pair or wall, v = sqrt(2 g h0)); dt = "auto" is t_c / 5.
+    alike). The converged reference is dt = t_c / 50 with 2 s of settling per layer (24
+    packs; 12 packs at t_c / 20 with 4 s check that 2 s are enough). The error of a
+    setting is the difference of its mean phi (and of its mean coordination number Z, by
+    pypack.analysis.coordination) from the reference's, with a 95% Welch confidence
+    interval; the cost is the CPU time per pack (one thread). t_c is the scene's Hertz
+    time (eq. 23, smallest particles, pair or wall, v = sqrt(2 g h0)); dt = "auto" is
+    t_c / 5.
 
 Outputs (results/): collision_convergence.png, collision_work_precision.png,
 collision_errors.csv, collision_orders.md, pack_error_vs_time.png, pack_packs.csv,
@@ -58,6 +60,7 @@ from scipy.integrate import solve_ivp  # noqa: E402
 from scipy.special import gamma  # noqa: E402
 
 import pypack  # noqa: E402
+from pypack import analysis  # noqa: E402
 from pypack.physics import effective_modulus, scene_collision_time  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -335,6 +338,8 @@ def _plot_collisions(agg: dict, out: Path) -> None:
 # --------------------------------------------------------------------------------------
 
 REFERENCE = "reference (t_c/50, 2 s)"
+#: Is the reference converged in the settling time? Twice longer settling, t_c/20.
+CHECK = "check: t_c/20, 4 s"
 PAPER = "paper (1e-4 s, 1 s)"
 
 
@@ -353,6 +358,7 @@ def pack_settings(tc: float, quick: bool) -> dict[str, dict[str, Any]]:
     s["t_c/3, settle 0.5 s"] = {"dynamics.dt": tc / 3, "dynamics.settle_time": 0.5}
     s["t_c/3, settle 0.7 s"] = {"dynamics.dt": tc / 3, "dynamics.settle_time": 0.7}
     s["settle 0.7 s, ke_stop 1e-8 J"] = {"dynamics.settle_time": 0.7, "dynamics.ke_stop": 1e-8}
+    s[CHECK] = {"dynamics.dt": tc / 20, "dynamics.settle_time": 4.0}
     s[REFERENCE] = {"dynamics.dt": tc / 50, "dynamics.settle_time": 2.0}
     if quick:
         keep = (PAPER, "dt t_c/5 (auto)", "dt t_c/20", "settle 0.5 s", "ke_stop 1e-6 J",
@@ -361,19 +367,21 @@ def pack_settings(tc: float, quick: bool) -> dict[str, dict[str, Any]]:
     return s
 
 
-def coordination(positions: np.ndarray, radii: np.ndarray) -> float:
-    """Mean number of particle contacts (delta > 0) per particle, 2 M / N."""
-    return 2.0 * len(pypack.neighbour_pairs(positions, radii)) / len(radii)
+def coordination(pack: pypack.Pack) -> float:
+    """Mean particle-particle contacts per particle, 2 M / N, by pypack.analysis (gaps up
+    to its CONTACT_TOLERANCE = 1e-3 of the smaller radius count as contacts)."""
+    return float(analysis.coordination(pack).mean)
 
 
-def run_packs(scene: pypack.Scene, settings: dict[str, dict[str, Any]], packs: int,
-              ref_packs: int) -> dict[str, list[dict[str, Any]]]:
+def run_packs(scene: pypack.Scene, settings: dict[str, dict[str, Any]],
+              counts: dict[str, int]) -> dict[str, list[dict[str, Any]]]:
+    """Packs of every setting (counts[name] of them, seeds 0, 1, ...), interleaved."""
     scenes = {name: scene.replace(**ch) if ch else scene for name, ch in settings.items()}
     results: dict[str, list[dict[str, Any]]] = {name: [] for name in settings}
     t_start = time.perf_counter()
-    for seed in range(max(packs, ref_packs)):
+    for seed in range(max(counts.values())):
         for name, sc in scenes.items():
-            if seed >= (ref_packs if name == REFERENCE else packs):
+            if seed >= counts[name]:
                 continue
             c0, w0 = time.process_time(), time.perf_counter()
             try:
@@ -383,7 +391,7 @@ def run_packs(scene: pypack.Scene, settings: dict[str, dict[str, Any]], packs: i
                 continue
             cpu, wall = time.process_time() - c0, time.perf_counter() - w0
             results[name].append({
-                "seed": seed, "phi": p.phi, "z": coordination(p.positions, p.radii),
+                "seed": seed, "phi": p.phi, "z": coordination(p),
                 "cpu_s": cpu, "wall_s": wall, "steps": p.info["steps"],
                 "n_particles": p.info["n_particles"], "n_layers": p.info["n_layers"],
                 "max_overlap": p.info["max_overlap"], "dt": p.info["dt"], "error": "",
@@ -454,10 +462,13 @@ def analyse_packs(results: dict[str, list[dict[str, Any]]], tc: float, out: Path
         f"Scene: workflows/accuracy/scene.toml (example 5.2 material, forces and radii, "
         f"0.4 m x 0.2 m). t_c = {tc:.3e} s (eq. 23, smallest particles, v = sqrt(2 g h0)); "
         f"the paper's dt = 1e-4 s is t_c/{tc / 1e-4:.2f}. Reference: {REFERENCE}, "
-        f"{len(ref)} packs. Other settings: {paper['n']} packs each, the same seeds.",
+        f"{len(ref)} packs. Other settings: {paper['n']} packs each ('{CHECK}': "
+        f"{len(ok.get(CHECK, []))}, a check that the reference's 2 s of settling are enough), "
+        "the same seeds.",
         "",
         "d phi, d Z: mean of the setting minus mean of the reference, with the half-width of "
-        "the 95% Welch confidence interval. Z = 2 x (pairs with delta > 0) / N. CPU: mean "
+        "the 95% Welch confidence interval. Z = mean contacts per particle "
+        "(pypack.analysis.coordination, all particles). CPU: mean "
         "CPU seconds per pack (one thread); speed-up = CPU(paper) / CPU(setting).",
         "Verdict: 'ok' = |d phi| <= 0.005; 'ok*' = also the whole 95% CI inside +-0.005; "
         "'off' = |d phi| > 0.005 and significant (CI excludes 0); 'off?' = |d phi| > 0.005 "
@@ -501,37 +512,74 @@ def analyse_packs(results: dict[str, list[dict[str, Any]]], tc: float, out: Path
             "resolution": resolution}
 
 
+def _group_colour(name: str) -> str:
+    if name == PAPER:
+        return "k"
+    if name.startswith("dt"):
+        return "C0"
+    if name.startswith("settle") and "ke_stop" not in name:
+        return "C2"
+    if name.startswith("ke_stop"):
+        return "C3"
+    return "C1"
+
+
 def _plot_packs(table: list[dict[str, Any]], scatter: float, tol: float, out: Path) -> None:
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    """|d phi| and |d Z| against CPU time, log-log; points numbered, names listed."""
+    rows = [t for t in table if "d_phi" in t and t["name"] != REFERENCE]
+    fig = plt.figure(figsize=(13, 5.2))
+    axes = [fig.add_axes((0.06, 0.11, 0.33, 0.8)), fig.add_axes((0.45, 0.11, 0.33, 0.8))]
+    floor = 1e-4
     for ax, key, hkey, label in ((axes[0], "d_phi", "h_phi", "|phi - phi_ref|"),
                                  (axes[1], "d_z", "h_z", "|Z - Z_ref|")):
-        for t in table:
-            if "d_phi" not in t or t["name"] == REFERENCE:
-                continue
-            y = max(abs(t[key]), 1e-4)
-            lo = max(y - t[hkey], 1e-4)
-            group = ("C0" if t["name"].startswith("dt") else "C2" if t["name"].startswith("settle")
-                     else "C3" if t["name"].startswith("ke") else "k" if t["name"] == PAPER else "C1")
-            ax.errorbar([t["cpu"]], [y], yerr=[[y - lo], [t[hkey]]], fmt="o", color=group,
-                        ms=5, capsize=2, lw=1)
-            ax.annotate(t["name"], (t["cpu"], y), fontsize=6.5, xytext=(3, 2),
+        for k, t in enumerate(rows, start=1):
+            y = max(abs(t[key]), floor)
+            lo = max(y - t[hkey], floor)
+            ax.errorbar([t["cpu"]], [y], yerr=[[y - lo], [t[hkey]]], fmt="o",
+                        color=_group_colour(t["name"]), ms=5, capsize=2, lw=1)
+            ax.annotate(str(k), (t["cpu"], y), fontsize=7, xytext=(3, 3),
                         textcoords="offset points")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("CPU time per pack, s (one thread)")
-        ax.set_ylabel(f"{label} with 95% CI (mean of the packs)")
+        ax.set_ylabel(f"{label}, mean of the packs, with 95% CI")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].axhline(tol, color="grey", ls="--", lw=1)
-    axes[0].text(axes[0].get_xlim()[0], tol * 1.05, " 0.005", color="grey", fontsize=8)
     axes[0].axhline(scatter, color="C4", ls=":", lw=1)
-    axes[0].text(axes[0].get_xlim()[0], scatter * 1.05, " pack scatter (sd)", color="C4",
-                 fontsize=8)
-    axes[0].set_title("packing density phi (blue: dt, green: settle time, red: ke_stop, "
-                      "orange: combined, black: paper)", fontsize=8)
+    x0 = axes[0].get_xlim()[0]
+    axes[0].text(x0, tol * 0.8, " 0.005", color="grey", fontsize=8, va="top")
+    axes[0].text(x0, scatter * 1.08, " pack scatter (sd of phi)", color="C4", fontsize=8)
+    axes[0].set_title("packing density (error bars reaching the floor: CI contains 0)",
+                      fontsize=9)
     axes[1].set_title("mean coordination number Z", fontsize=9)
-    fig.tight_layout()
+    key_ax = fig.add_axes((0.8, 0.11, 0.19, 0.8))
+    key_ax.axis("off")
+    for k, t in enumerate(rows, start=1):
+        key_ax.text(0.0, 1.0 - 0.043 * (k - 1), f"{k:2d}  {t['name']}", fontsize=7.5,
+                    color=_group_colour(t["name"]), va="top", transform=key_ax.transAxes,
+                    family="monospace")
+    key_ax.text(0.0, 1.0 - 0.043 * (len(rows) + 0.5),
+                "blue: dt   green: settle time\nred: ke_stop   orange: combined\n"
+                "black: paper; reference:\n" + REFERENCE, fontsize=7.5, va="top",
+                transform=key_ax.transAxes)
     fig.savefig(out / "pack_error_vs_time.png", dpi=110)
     plt.close(fig)
+
+
+def read_pack_csv(path: Path) -> dict[str, list[dict[str, Any]]]:
+    """The per-pack rows of pack_packs.csv, as run_packs returns them."""
+    results: dict[str, list[dict[str, Any]]] = {}
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            name = row.pop("setting")
+            rec: dict[str, Any] = {"seed": int(row["seed"]), "error": row["error"]}
+            if not row["error"]:
+                for k in ("phi", "z", "cpu_s", "wall_s", "max_overlap", "dt"):
+                    rec[k] = float(row[k])
+                for k in ("steps", "n_particles", "n_layers"):
+                    rec[k] = int(row[k])
+            results.setdefault(name, []).append(rec)
+    return results
 
 
 # --------------------------------------------------------------------------------------
@@ -540,13 +588,18 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a smoke run: fewer cases and packs")
     ap.add_argument("--packs", type=int, default=None, help="packs per setting (default 24)")
-    ap.add_argument("--ref-packs", type=int, default=None, help="reference packs (default 32)")
+    ap.add_argument("--ref-packs", type=int, default=None, help="reference packs (default 24)")
+    ap.add_argument("--check-packs", type=int, default=None,
+                    help="packs of the long-settling check (default 12)")
     ap.add_argument("--out", type=Path, default=HERE / "results")
     ap.add_argument("--skip-collisions", action="store_true")
     ap.add_argument("--skip-packs", action="store_true")
+    ap.add_argument("--reanalyse", action="store_true",
+                    help="redo the pack tables and figure from OUT/pack_packs.csv")
     args = ap.parse_args(argv)
     packs = args.packs or (4 if args.quick else 24)
-    ref_packs = args.ref_packs or (4 if args.quick else 32)
+    ref_packs = args.ref_packs or (4 if args.quick else 24)
+    check_packs = args.check_packs or (0 if args.quick else 12)
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     summary = ["# Accuracy workflow: summary", "",
@@ -565,13 +618,22 @@ def main(argv: list[str] | None = None) -> int:
         scene = pypack.Scene.from_toml(HERE / "scene.toml")
         tc = scene_collision_time(scene)
         settings = pack_settings(tc, args.quick)
+        counts = {name: packs for name in settings}
+        counts[REFERENCE] = ref_packs
+        if CHECK in counts:
+            counts[CHECK] = check_packs
         print(f"pack level: {len(settings)} settings, {packs} packs "
-              f"({ref_packs} reference) ...", flush=True)
-        results = run_packs(scene, settings, packs, ref_packs)
+              f"({ref_packs} reference, {check_packs} check) ...", flush=True)
+        if args.reanalyse:
+            results = read_pack_csv(args.out / "pack_packs.csv")
+        else:
+            results = run_packs(scene, settings, counts)
         analyse_packs(results, tc, args.out)
         t2 = time.perf_counter()
+        when = ("re-analysed from pack_packs.csv (CPU times per pack are the original run's)"
+                if args.reanalyse else f"Run time of the pack part: {t2 - t1:.0f} s.")
         summary += ["## Pack level", "", (args.out / "pack_table.md").read_text().split("\n", 2)[2],
-                    f"Run time of the pack part: {t2 - t1:.0f} s.", ""]
+                    when, ""]
     summary.append(f"Total run time: {time.perf_counter() - t0:.0f} s.")
     (args.out / "summary.md").write_text("\n".join(summary) + "\n")
     print((args.out / "summary.md").read_text())
