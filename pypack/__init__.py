@@ -3,13 +3,19 @@
 from . import analysis, export
 from ._version import __version__
 from .core import State, neighbour_pairs, simulate
-from .errors import ParameterError, PypackError, RSASaturationError, UnstableStepError
+from .errors import (
+    ParameterError,
+    PypackError,
+    RSASaturationError,
+    UnsettledPackWarning,
+    UnstableStepError,
+)
 from .generate import Pack, generate
 from .scene import Scene
 from .study import open_study, run_study
 
 __all__ = [
     "Pack", "ParameterError", "PypackError", "RSASaturationError", "Scene", "State",
-    "UnstableStepError", "__version__", "analysis", "export", "generate", "neighbour_pairs",
-    "open_study", "run_study", "simulate",
+    "UnsettledPackWarning", "UnstableStepError", "__version__", "analysis", "export", "generate",
+    "neighbour_pairs", "open_study", "run_study", "simulate",
 ]

@@ -21,6 +21,8 @@ def _cmd_pack(args: argparse.Namespace) -> int:
         scene = scene.replace(**{"dynamics.rotations": args.rotations == "on"})
     if args.stop is not None:
         scene = scene.replace(**{"layers.stop": args.stop})
+    if args.fast:
+        scene = scene.fast()
     pack = generate(scene, seed=args.seed, progress=not args.quiet, threads=args.threads)
     info = pack.info
     dim = scene.domain.dimension
@@ -111,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rotations", choices=("on", "off"),
                    help="override dynamics.rotations of the scene")
     p.add_argument("--stop", choices=("surface", "max"), help="override layers.stop")
+    p.add_argument("--fast", action="store_true",
+                   help="0.7 s settling per layer and dt = t_c/3.2 (about half the cost; "
+                        "see README, accuracy)")
     p.add_argument("--threads", type=int, default=1, help="OpenMP threads (default 1)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_pack)

@@ -17,3 +17,7 @@ class UnstableStepError(PypackError):
 
 class RSASaturationError(PypackError):
     """Random sequential addition could not reach the requested layer density."""
+
+
+class UnsettledPackWarning(UserWarning):
+    """The last settling stage ended with the bed still moving or not in contact."""

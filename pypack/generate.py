@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -14,7 +15,7 @@ import numpy as np
 from ._version import __version__
 from .core import rng_state, rsa_layer, simulate
 from .domain import max_height, packing_density, surface_height
-from .errors import ParameterError, PypackError
+from .errors import ParameterError, PypackError, UnsettledPackWarning
 from .physics import check_step, time_step
 from .scene import Scene
 
@@ -77,6 +78,35 @@ def bed_height(positions: np.ndarray, radii: np.ndarray, scene: Scene) -> float:
     if scene.layers.stop == "max":
         return max_height(positions, radii)
     return surface_height(positions, radii, scene)
+
+
+#: A pack counts as settled when its kinetic energy at the end of the last stage is below
+#: this fraction of N m g d (the energy of lifting every particle by one diameter) ...
+SETTLED_ENERGY = 0.02
+#: ... and its particles touch on average at least this many others or a wall.
+SETTLED_CONTACTS = 1.0
+
+
+def settling_state(positions: np.ndarray, radii: np.ndarray, energy: float,
+                   scene: Scene) -> tuple[float, float]:
+    """(KE / (N m g d), contacts per particle) at the end of a run; contacts include walls."""
+    from .core import neighbour_pairs
+    from .physics import masses
+
+    n = radii.size
+    if n == 0:
+        return 0.0, 0.0
+    scale = float(np.mean(masses(radii, scene.particles.density))) * scene.forces.gravity \
+        * 2.0 * float(np.mean(radii)) * n
+    ratio = energy / scale if scale > 0.0 else 0.0
+    pairs = neighbour_pairs(positions, radii)
+    d = np.linalg.norm(positions[pairs[:, 0]] - positions[pairs[:, 1]], axis=1)
+    touching = int(np.count_nonzero(d <= radii[pairs[:, 0]] + radii[pairs[:, 1]]))
+    walls = int(np.count_nonzero(positions[:, -1] <= radii))
+    for axis, extent in enumerate(scene.domain.lateral):
+        walls += int(np.count_nonzero(positions[:, axis] <= radii))
+        walls += int(np.count_nonzero(positions[:, axis] >= extent - radii))
+    return ratio, (2.0 * touching + walls) / n
 
 
 def _progress_bar(enabled: bool, scene: Scene) -> Any:
@@ -179,6 +209,15 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
             bar.close()
     wall = time.perf_counter() - t_start
     phi = packing_density(positions, radii, scene)
+    ke_ratio, contacts = settling_state(positions, radii, energy, scene)
+    settled = ke_ratio < SETTLED_ENERGY and contacts >= SETTLED_CONTACTS
+    if not settled:
+        warnings.warn(
+            f"the pack is not settled at the end of the last stage: kinetic energy "
+            f"{ke_ratio:.3g} N m g d (settled: < {SETTLED_ENERGY}), {contacts:.2f} contacts "
+            f"per particle (settled: >= {SETTLED_CONTACTS}); check dynamics.settle_time, "
+            "the damping, the drag and the near-field force", UnsettledPackWarning,
+            stacklevel=2)
     seed_int = int(seed.entropy) if isinstance(seed, np.random.SeedSequence) else int(seed)
     spawn_key = list(seed.spawn_key) if isinstance(seed, np.random.SeedSequence) else []
     info_out = {
@@ -186,7 +225,8 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         "height_max": top, "wall_time_s": wall, "steps": steps,
         "particle_steps": particle_steps, "max_overlap": overlap, "kinetic_energy": energy,
         "dt": dt, "seed": seed_int, "spawn_key": spawn_key, "version": __version__,
-        "stop": scene.layers.stop, "threads": threads,
+        "stop": scene.layers.stop, "threads": threads, "settled": settled,
+        "ke_ratio": ke_ratio, "contacts_per_particle": contacts,
     }
     layers = {k: np.asarray(v, dtype=np.float64 if k in ("height", "height_max",
                                                            "kinetic_energy", "wall_time")

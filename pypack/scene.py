@@ -361,6 +361,18 @@ class Scene:
         """The scene as TOML text; ``Scene.from_toml_text(s.to_toml()) == s``."""
         return tomli_w.dumps(self.to_dict())
 
+    def fast(self) -> Scene:
+        """The "fast" settings measured by workflows/accuracy: 0.7 s of settling per layer
+        and, with damping xi >= 0.1 and Algorithm 2, dt = t_c / 3.2 (SPEC eq. 23). On the
+        paper's 2D material phi and the coordination stay within the packs' scatter of the
+        converged values, for about half the cost of the paper's settings."""
+        from .physics import scene_collision_time
+
+        changes: dict[str, Any] = {"dynamics.settle_time": 0.7}
+        if self.material.damping >= 0.1 and self.dynamics.integrator == "algorithm2":
+            changes["dynamics.dt"] = scene_collision_time(self) / 3.2
+        return self.replace(**changes)
+
     def replace(self, **changes: Any) -> Scene:
         """A modified copy; keys are dotted, e.g. ``replace(**{"dynamics.rotations": False})``."""
         data = self.to_dict()

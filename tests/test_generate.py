@@ -43,6 +43,7 @@ def test_small_2d_pack(scene2d):
     pack = pypack.generate(scene2d, seed=3)
     check_pack(pack)
     assert 0.75 < pack.phi < 0.9069
+    assert pack.info["settled"] and pack.info["contacts_per_particle"] > 3
 
 
 def test_small_3d_pack(scene3d):
@@ -161,3 +162,12 @@ def test_unreachable_layer_density(dim, phi0, saturation):
     with pytest.raises(RSASaturationError, match=rf"layers\.density = {phi0} is not reachable"
                                                  rf".*saturates near {saturation}"):
         pypack.generate(s, seed=0)
+
+
+def test_unsettled_pack_warns():
+    """Layers given 0.1 s to fall 0.06 m under g = 2 m/s^2 (they need 0.25 s) have not
+    landed: the pack comes with an UnsettledPackWarning and info["settled"] False."""
+    s = small_scene(2, **{"dynamics.settle_time": 0.1})
+    with pytest.warns(pypack.UnsettledPackWarning, match="not settled"):
+        pack = pypack.generate(s, seed=1)
+    assert not pack.info["settled"]

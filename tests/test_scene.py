@@ -72,3 +72,15 @@ def test_paper_scenes_load():
         scene = pypack.Scene.from_toml(path)
         assert scene.material.young == 1e8 and scene.forces.gravity == 2.0
         assert scene.dynamics.dt == 1e-4 and scene.layers.thickness == 0.1
+
+
+def test_fast_settings():
+    """Scene.fast(): 0.7 s per layer, dt = t_c / 3.2 with xi >= 0.1 (Algorithm 2)."""
+    from pypack.physics import scene_collision_time
+    scene = pypack.Scene.from_toml(
+        __import__("pathlib").Path(__file__).parents[1] / "workflows/paper/example_5_1.toml")
+    fast = scene.fast()
+    assert fast.dynamics.settle_time == 0.7
+    assert fast.dynamics.dt == pytest.approx(scene_collision_time(scene) / 3.2, rel=1e-12)
+    undamped = scene.replace(**{"material.damping": 0.0}).fast()
+    assert undamped.dynamics.dt == scene.dynamics.dt

@@ -206,15 +206,6 @@ def stiff(quick: bool) -> dict[str, Any]:
         ratio = 1e-4 / scene_collision_time(s)
         record("stiff", f"E = {e:.1e} Pa, dt = 1e-4 s (= {ratio:.2f} t_c)", "UnstableStepError",
                lambda s=s: pypack.generate(s, 1), hertz_in_message=s)
-    # Is the silent E = 1e9, dt = 1e-4 pack any good? Same seeds against dt = auto.
-    seeds = range(6 if quick else 16)
-    phis = {}
-    for dt in (1e-4, "auto"):
-        s = scene_of(SMALL, **{"material.young": 1e9, "dynamics.dt": dt})
-        phis[dt] = np.array([pypack.generate(s, k).phi for k in seeds])
-    d = phis[1e-4] - phis["auto"]
-    out["e9"] = (phis[1e-4].mean(), phis["auto"].mean(), d.mean(),
-                 1.96 * d.std(ddof=1) / math.sqrt(len(d)), len(d))
     return out
 
 
@@ -728,11 +719,9 @@ def write_reports(out: Path, st: dict[str, Any], dt: dict[str, Any] | None,
     fixed = [r for r in CASES if r["section"] == "stiff" and "dt = 1e-4" in r["case"]]
     silent = [r["case"].split(",")[0] for r in fixed if r["outcome"] == "pack"]
     raised = [r["case"].split(",")[0] for r in fixed if r["outcome"] == "UnstableStepError"]
-    e9 = st["e9"]
     lim.append(f"| stiff contacts, fixed dt = 1e-4 s | {len(fixed)} moduli | UnstableStepError "
-               f"naming the Hertz step from {raised[0] if raised else '-'}; silent pack for "
-               f"{', '.join(silent) if silent else 'none'} (E = 1e9: phi {e9[0]:.3f} vs "
-               f"{e9[1]:.3f} with auto, d = {e9[2]:+.3f} +- {e9[3]:.3f}, {e9[4]} seeds) | "
+               f"naming the Hertz step from {raised[0] if raised else '-'} (before the run "
+               f"when dt > t_c/3); silent pack for {', '.join(silent) if silent else 'none'} | "
                "UnstableStepError |")
     if "ratio" in sz:
         q = sz["ratio"]
