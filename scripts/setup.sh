@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set pypack up (gfortran, a virtual environment in .venv, an editable build) and run
-#   scripts/setup.sh demo   the main job on a small default scene (writes out/demo.nc, out/demo.png)
-#   scripts/setup.sh test   the whole test suite: Fortran unit tests (meson test) and pytest
+#   ./scripts/setup.sh demo   the main job on a small default scene (writes out/demo.nc, out/demo.png)
+#   ./scripts/setup.sh test   the whole test suite: Fortran unit tests (meson test) and pytest
 # Idempotent: a second run reuses what the first one made.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -42,7 +42,7 @@ case "${1:-}" in
     python -m pytest -q
     ;;
   *)
-    echo "usage: scripts/setup.sh demo|test" >&2
+    echo "usage: ./scripts/setup.sh demo|test" >&2
     exit 2
     ;;
 esac
