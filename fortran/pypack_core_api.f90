@@ -12,7 +12,7 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
                   nthreads, nsteps, nke, steps_done, nrebuilds, max_overlap, ke, ke_step, &
                   status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use pypack_kinds, only: status_ok, status_invalid_input
+  use pypack_kinds, only: status_invalid_input
   use pypack_params, only: settle_params
   use pypack_contact, only: effective_modulus
   use pypack_integrate_2d, only: settle_2d => settle

@@ -12,6 +12,7 @@ from . import _core
 from .errors import ParameterError, RSASaturationError, UnstableStepError
 from .physics import hertz_step, time_step
 from .scene import Scene
+from .sizes import law_arguments, particle_volume
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1
@@ -219,7 +220,7 @@ def neighbour_pairs(positions: Any, radii: Any, cutoff: float = 0.0,
         if status == STATUS_OK:
             break
         if npairs <= capacity:
-            raise_for_status(int(status), None, 0.0, 0, 0.0)  # type: ignore[arg-type]
+            raise ParameterError("neighbour_pairs: radii must be > 0 m and positions 2D or 3D")
         capacity = int(npairs)
     out = pairs[:, :npairs].T.astype(np.int64) - 1
     order = np.lexsort((out[:, 1], out[:, 0]))
@@ -255,8 +256,6 @@ def rsa_layer(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: floa
     -------
     (positions (M, dim) m, radii (M,) m, tries)
     """
-    from .sizes import law_arguments, particle_volume
-
     dim = scene.domain.dimension
     r_old = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1)
     x_old = np.asarray(positions, dtype=np.float64).reshape(-1, dim)

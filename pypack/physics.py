@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, UnstableStepError
 from .scene import Scene
 
 #: Safety factor of the paper: dt <= t_c / 5 (SPEC section 3).
@@ -80,8 +80,6 @@ MAX_STEP_FRACTION = {"algorithm2": 1.0 / 3.0, "forward-euler": 1.0 / 20.0}
 def check_step(scene: Scene, dt: float) -> None:
     """Raise UnstableStepError before a run whose dt is beyond the integrator's stable
     fraction of the Hertz collision time (needs gravity and a layer thickness)."""
-    from .errors import UnstableStepError
-
     if scene.forces.gravity <= 0.0:
         return
     tc = scene_collision_time(scene)
