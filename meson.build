@@ -72,29 +72,8 @@ py.extension_module('_core',
   subdir: 'pypack',
 )
 
-# Every module of the Python layer (meson does not glob; keep this list complete).
-py.install_sources(
-  'pypack/__init__.py',
-  'pypack/_version.py',
-  'pypack/errors.py',
-  'pypack/scene.py',
-  'pypack/physics.py',
-  'pypack/core.py',
-  'pypack/sizes.py',
-  'pypack/domain.py',
-  'pypack/generate.py',
-  'pypack/io.py',
-  'pypack/plot.py',
-  'pypack/cli.py',
-  'pypack/bench.py',
-  'pypack/study.py',
-  'pypack/paper.py',
-  'pypack/report.py',
-  'pypack/analysis.py',
-  'pypack/export.py',
-  subdir: 'pypack',
-)
-
-py.install_sources('pypack/data/paper_tables.csv', subdir: 'pypack/data')
+# The Python layer, whole: every module, subpackage and data file under pypack/.
+install_subdir('pypack', install_dir: py.get_install_dir(),
+  exclude_directories: ['__pycache__'])
 
 subdir('tests/fortran')

@@ -2,7 +2,7 @@
 
 from . import analysis, export
 from ._version import __version__
-from .core import State, neighbour_pairs, simulate
+from .core import neighbour_pairs, simulate
 from .errors import (
     ParameterError,
     PypackError,
@@ -10,7 +10,8 @@ from .errors import (
     UnsettledPackWarning,
     UnstableStepError,
 )
-from .generate import Pack, generate
+from .generate import generate
+from .results import Pack, State
 from .scene import Scene
 from .study import open_study, run_study
 

@@ -76,7 +76,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_export(args: argparse.Namespace) -> int:
     from .export import SUFFIXES, export
-    from .generate import Pack
+    from .results import Pack
 
     pack = Pack.from_netcdf(args.pack)
     out = args.output or str(Path(args.pack).with_suffix(SUFFIXES[args.format]))

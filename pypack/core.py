@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -11,6 +10,7 @@ import numpy as np
 from . import _core
 from .errors import ParameterError, RSASaturationError, UnstableStepError
 from .physics import hertz_step, time_step
+from .results import State
 from .scene import Scene
 from .sizes import law_arguments, particle_volume
 
@@ -25,27 +25,6 @@ INTEGRATORS = {"algorithm2": 0, "forward-euler": 1}
 
 #: Kinetic-energy samples returned per settling stage.
 KE_SAMPLES = 100
-
-
-@dataclass
-class State:
-    """State after a settling stage.
-
-    Attributes
-    ----------
-    positions : (N, dim) float64, m
-    velocities : (N, dim) float64, m/s
-    spins : (N,) float64 in 2D, (N, 3) in 3D, rad/s; None with rotations off
-    info : dict
-        ``steps`` done, ``wall_time_s``, ``max_overlap`` (largest delta / min(r_i, r_j)),
-        ``kinetic_energy`` (J) at ``kinetic_energy_steps``, ``rebuilds`` of the
-        neighbour list, ``particle_steps``, ``dt`` (s), ``threads``.
-    """
-
-    positions: np.ndarray
-    velocities: np.ndarray
-    spins: np.ndarray | None
-    info: dict[str, Any] = field(default_factory=dict)
 
 
 def _as_columns(a: Any, n: int, dim: int, name: str) -> np.ndarray:

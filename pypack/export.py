@@ -33,7 +33,7 @@ PathLike = str | os.PathLike[str]
 def _load(pack: Any) -> Any:
     """A Pack, or the Pack stored in a netCDF file."""
     if isinstance(pack, str | os.PathLike):
-        from .generate import Pack
+        from .results import Pack
         return Pack.from_netcdf(os.fspath(pack))
     if not (hasattr(pack, "positions") and hasattr(pack, "radii") and hasattr(pack, "scene")):
         raise ParameterError("give a Pack (or the path of a pack netCDF file)")

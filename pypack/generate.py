@@ -7,7 +7,6 @@ import math
 import sys
 import time
 import warnings
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -17,60 +16,8 @@ from .core import rng_state, rsa_layer, simulate
 from .domain import max_height, packing_density, surface_height
 from .errors import ParameterError, PypackError, UnsettledPackWarning
 from .physics import check_step, time_step
+from .results import Pack
 from .scene import Scene
-
-
-@dataclass
-class Pack:
-    """A generated pack.
-
-    Attributes
-    ----------
-    scene : Scene
-    positions : (N, dim) float64, m
-    radii : (N,) float64, m
-    velocities : (N, dim) float64, m/s, at the end of the last settling stage
-    spins : (N,) (2D) or (N, 3) (3D) float64, rad/s, or None with rotations off
-    layer : (N,) int, the layer (0-based) each particle was added in
-    phi : float, packing density by SPEC section 4 (parts below H_d)
-    info : dict
-        ``n_particles``, ``n_layers``, ``height`` (bed height by the stop rule, m),
-        ``height_max`` (max z + r, m), ``wall_time_s``, ``steps``, ``particle_steps``,
-        ``max_overlap`` (largest delta / r), ``kinetic_energy`` (J, end of last stage),
-        ``dt`` (s), ``seed``, ``version``, ``stop``.
-    layers : dict of (n_layers,) arrays: ``added``, ``height`` (m, stop rule),
-        ``height_max`` (m), ``kinetic_energy`` (J), ``wall_time`` (s), ``steps``.
-    """
-
-    scene: Scene
-    positions: np.ndarray
-    radii: np.ndarray
-    velocities: np.ndarray
-    spins: np.ndarray | None
-    layer: np.ndarray
-    phi: float
-    info: dict[str, Any] = field(default_factory=dict)
-    layers: dict[str, np.ndarray] = field(default_factory=dict)
-
-    def to_dataset(self) -> Any:
-        """The pack as an xarray Dataset (schema in pypack.io)."""
-        from .io import pack_to_dataset
-        return pack_to_dataset(self)
-
-    def to_netcdf(self, path: str) -> None:
-        """Write the pack to a netCDF file (durably: part file, then rename)."""
-        from .io import write_dataset
-        write_dataset(self.to_dataset(), path)
-
-    @classmethod
-    def from_netcdf(cls, path: str) -> Pack:
-        from .io import pack_from_netcdf
-        return pack_from_netcdf(path)
-
-    @classmethod
-    def from_dataset(cls, ds: Any) -> Pack:
-        from .io import pack_from_dataset
-        return pack_from_dataset(ds)
 
 
 def bed_height(positions: np.ndarray, radii: np.ndarray, scene: Scene) -> float:

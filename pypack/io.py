@@ -73,7 +73,7 @@ def pack_to_dataset(pack: Any) -> xr.Dataset:
         data["layer_" + key] = ("layer", pack.layers[key], {"units": units,
                                                            "long_name": long_name})
     data["phi"] = ((), pack.phi, {"units": "1",
-                                  "long_name": "packing density below H_d (SPEC eq. 22)"})
+                                  "long_name": "packing density below H_d (paper eq. 22)"})
     attrs = global_attributes("pypack particle pack")
     attrs["scene_toml"] = pack.scene.to_toml()
     attrs["info_json"] = json.dumps(pack.info)
@@ -81,9 +81,9 @@ def pack_to_dataset(pack: Any) -> xr.Dataset:
     return xr.Dataset(data, attrs=attrs)
 
 
-def pack_from_dataset(ds: xr.Dataset) -> Any:
-    from .generate import Pack
-
+def pack_fields(ds: xr.Dataset) -> dict[str, Any]:
+    """The fields of the pack stored in ``ds``, as keyword arguments of
+    :class:`pypack.results.Pack`."""
     scene = Scene.from_toml_text(ds.attrs["scene_toml"])
     dim = scene.domain.dimension
     positions = np.stack([ds[AXES[a]].values for a in range(dim)], axis=1)
@@ -94,14 +94,17 @@ def pack_from_dataset(ds: xr.Dataset) -> Any:
     elif "spin_x" in ds:
         spins = np.stack([ds["spin_" + a].values for a in AXES], axis=1)
     layers = {key: ds["layer_" + key].values.copy() for key in _LAYER_VARS}
-    return Pack(scene, positions, ds["radius"].values.copy(), velocities, spins,
-                ds["layer_index"].values.astype(np.int64), float(ds["phi"].values),
-                json.loads(ds.attrs["info_json"]), layers)
+    return {"scene": scene, "positions": positions, "radii": ds["radius"].values.copy(),
+            "velocities": velocities, "spins": spins,
+            "layer": ds["layer_index"].values.astype(np.int64),
+            "phi": float(ds["phi"].values), "info": json.loads(ds.attrs["info_json"]),
+            "layers": layers}
 
 
-def pack_from_netcdf(path: str | os.PathLike[str]) -> Any:
+def read_pack_fields(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The fields of the pack in the netCDF file ``path`` (see :func:`pack_fields`)."""
     with xr.open_dataset(path, engine="netcdf4") as ds:
-        return pack_from_dataset(ds.load())
+        return pack_fields(ds.load())
 
 
 def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str]) -> None:

@@ -422,7 +422,7 @@ def open_study(path: str | os.PathLike[str]) -> xr.Dataset:
 def cell_pack(ds: xr.Dataset, **where: Any) -> Any:
     """The :class:`~pypack.Pack` (positions, radii, phi) of one pack of a study dataset,
     e.g. ``cell_pack(ds, rotations=True, pack=0)``."""
-    from .generate import Pack
+    from .results import Pack
 
     sel = ds.sel(**where)
     scene = Scene.from_toml_text(str(sel["scene_toml"].values))
