@@ -2,7 +2,8 @@ project('pypack', 'c', 'fortran',
   version: '0.1.0',
   license: 'MIT',
   meson_version: '>= 1.1.0',
-  default_options: ['buildtype=release', 'b_ndebug=if-release', 'warning_level=1',
+  default_options: ['buildtype=release', 'b_ndebug=if-release', 'warning_level=2',
+                   'fortran_std=f2018',
                    'b_lto=true'],
 )
 
@@ -11,8 +12,9 @@ py_dep = py.dependency()
 fc = meson.get_compiler('fortran')
 
 # Safe for any x86-64 / aarch64 machine: -O3 from buildtype=release, no -ffast-math
-# (the core relies on NaN checks). -Dnative=true adds -march=native.
-fortran_args = ['-fno-range-check']
+# (the core relies on NaN checks). -Dnative=true adds -march=native. No source needs
+# -fno-range-check (every constant fits its kind), so it is not used.
+fortran_args = []
 if get_option('native')
   fortran_args += ['-march=native']
 endif
@@ -30,8 +32,10 @@ incdir_f2py = run_command(py,
 inc_np = include_directories(incdir_numpy, incdir_f2py)
 
 # The settling loop is one body (fortran/pypack_integrate.inc) compiled once per
-# dimension; meson does not track Fortran include files, so each module is expanded from
-# its wrapper at build time with both files as tracked inputs.
+# dimension. meson (checked with 1.12) passes no -MD to gfortran, so a Fortran `include`
+# is not tracked, whatever the included file's suffix (a touched pypack_integrate_body.f90
+# left ninja with "no work to do"); each module is therefore expanded from its wrapper at
+# build time, with both files as tracked inputs.
 integrate_sources = []
 foreach d : ['2d', '3d']
   integrate_sources += custom_target('pypack_integrate_' + d,
@@ -63,8 +67,12 @@ core_wrapper = custom_target('_coremodule',
             '--build-dir', '@OUTDIR@'],
 )
 
+# f2py's generated C trips warning_level=2 in ways that are f2py's own; only those
+# three warnings are silenced, and only for this target.
 py.extension_module('_core',
   [api_source, core_wrapper, incdir_f2py / 'fortranobject.c'],
+  c_args: ['-Wno-unused-parameter', '-Wno-cast-function-type',
+           '-Wno-missing-field-initializers'],
   include_directories: inc_np,
   link_with: core_lib,
   dependencies: [py_dep, omp_dep],

@@ -5,7 +5,7 @@
 !> more than skin / 2 since the last build, which keeps every contact in the list.
 module pypack_cells
   use pypack_kinds, only: dp, status_ok, status_invalid_input
-  implicit none
+  implicit none (type, external)
   private
   public :: cell_grid, neighbour_list, grid_build, neighbour_list_build
 

@@ -1,22 +1,22 @@
-!> Contact laws of SPEC section 2, one pure procedure each (normal elastic, normal
-!> damping, collision time), in the way LAMMPS's GRANULAR package splits a contact.
+!> Contact laws of docs/model.md, section 2, one pure procedure each (effective modulus, normal
+!> elastic, normal damping, near-field), in the way LAMMPS's GRANULAR package splits a
+!> contact.
 module pypack_contact
   use pypack_kinds, only: dp
-  implicit none
+  implicit none (type, external)
   private
-  public :: effective_modulus, hertz_elastic, hertz_damping, normal_force, &
-            hertz_collision_time, nearfield_force
+  public :: effective_modulus, hertz_elastic, hertz_damping, normal_force, nearfield_force
 
 contains
 
-  !> E* = E_i E_j / (E_j (1 - nu_i^2) + E_i (1 - nu_j^2))  (SPEC 2).
+  !> E* = E_i E_j / (E_j (1 - nu_i^2) + E_i (1 - nu_j^2))  (paper eq. 8).
   pure function effective_modulus(e_i, nu_i, e_j, nu_j) result(estar)
     real(dp), intent(in) :: e_i, nu_i, e_j, nu_j
     real(dp) :: estar
     estar = e_i * e_j / (e_j * (1.0_dp - nu_i**2) + e_i * (1.0_dp - nu_j**2))
   end function effective_modulus
 
-  !> Hertz elastic normal force (4/3) E* sqrt(r*) delta^(3/2)  (SPEC 2, eq. 7 corrected).
+  !> Hertz elastic normal force (4/3) E* sqrt(r*) delta^(3/2)  (paper eq. 7, corrected: docs/model.md, section 6).
   pure function hertz_elastic(delta, estar, rstar) result(f)
     real(dp), intent(in) :: delta, estar, rstar
     real(dp) :: f
@@ -39,14 +39,7 @@ contains
                      + hertz_damping(delta, estar, rstar, mstar, xi) * delta_rate)
   end function normal_force
 
-  !> Hertz collision time, SPEC eq. 23: t_c = 2.87 [(m*)^2 / (r* E*^2 v_rel)]^(1/5).
-  pure function hertz_collision_time(mstar, rstar, estar, vrel) result(tc)
-    real(dp), intent(in) :: mstar, rstar, estar, vrel
-    real(dp) :: tc
-    tc = 2.87_dp * (mstar**2 / (rstar * estar**2 * vrel))**0.2_dp
-  end function hertz_collision_time
-
-  !> Near-field force magnitude along n_ij (towards j), SPEC eq. 5:
+  !> Near-field force magnitude along n_ij (towards j), paper eq. 5:
   !> alpha1 d^-beta1 - alpha2 d^-beta2 (alpha1 attracts, alpha2 repels).
   pure function nearfield_force(d, alpha1, beta1, alpha2, beta2) result(f)
     real(dp), intent(in) :: d, alpha1, beta1, alpha2, beta2

@@ -1,7 +1,7 @@
 ! The only procedures f2py sees (the extension pypack._core). Bare subroutines with
 ! scalars and explicit-shape arrays, sizes hidden, a final integer status; no derived
-! types or module data cross the boundary. pypack/core.py checks the inputs once and
-! turns each status into an exception.
+! types or module data cross the boundary. pypack/core.py calls them by keyword (the
+! dummy names below), checks the inputs once and turns each status into an exception.
 
 !> Settle one stage of nsteps steps. x, v are (nd, n) with nd = 2 or 3; w is (ns, n)
 !> with rotations on (ns = 1 in 2D, 3 in 3D) and (ns, 0) with rotations off.
@@ -12,12 +12,12 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
                   nthreads, nsteps, nke, steps_done, nrebuilds, max_overlap, ke, ke_step, &
                   status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use pypack_kinds, only: status_invalid_input
-  use pypack_params, only: settle_params
+  use pypack_kinds, only: status_invalid_input, status_unsupported
+  use pypack_params, only: settle_params, integrator_algorithm2, integrator_forward_euler
   use pypack_contact, only: effective_modulus
   use pypack_integrate_2d, only: settle_2d => settle
   use pypack_integrate_3d, only: settle_3d => settle
-  implicit none
+  implicit none (type, external)
   integer(c_int), intent(in) :: nd, n, ns, nw
   real(c_double), intent(inout) :: x(nd, n), v(nd, n), w(ns, nw)
   real(c_double), intent(in) :: r(n), box(3), vfluid(3)
@@ -49,6 +49,8 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
     if (minval(r) <= 0.0_c_double) return
   end if
   if (dt <= 0.0_c_double .or. skin <= 0.0_c_double .or. density <= 0.0_c_double) return
+  status = status_unsupported
+  if (integrator /= integrator_algorithm2 .and. integrator /= integrator_forward_euler) return
 
   p%box = box
   p%density = density
@@ -74,8 +76,9 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
   p%nthreads = max(1, nthreads)
   p%rotations = nw > 0
   p%use_friction = friction > 0.0_c_double
-  p%use_drag = drag /= 0.0_c_double
-  p%use_nearfield = (alpha1 /= 0.0_c_double .or. alpha2 /= 0.0_c_double) .and. cutoff > 0.0_c_double
+  p%use_drag = abs(drag) > 0.0_c_double
+  p%use_nearfield = (abs(alpha1) > 0.0_c_double .or. abs(alpha2) > 0.0_c_double) &
+                    .and. cutoff > 0.0_c_double
 
   allocate(samples(nke))
   if (nd == 2) then
@@ -90,13 +93,13 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
 end subroutine settle
 
 !> All pairs (i, j), i < j (1-based), with |x_j - x_i| < max(r_i + r_j, cutoff) + skin,
-!> from the linked-cell grid. If capacity is too small, status = 4 and npairs says how
-!> many there are.
+!> from the linked-cell grid. If capacity is too small, status is status_capacity and
+!> npairs says how many there are.
 subroutine neighbour_pairs(x, r, nd, n, cutoff, skin, capacity, pairs, npairs, status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use pypack_kinds, only: status_ok, status_invalid_input
+  use pypack_kinds, only: status_ok, status_invalid_input, status_capacity
   use pypack_cells, only: cell_grid, neighbour_list, grid_build, neighbour_list_build
-  implicit none
+  implicit none (type, external)
   integer(c_int), intent(in) :: nd, n, capacity
   real(c_double), intent(in) :: x(nd, n), r(n), cutoff, skin
   integer(c_int), intent(out) :: pairs(2, capacity), npairs, status
@@ -118,7 +121,7 @@ subroutine neighbour_pairs(x, r, nd, n, cutoff, skin, capacity, pairs, npairs, s
   call neighbour_list_build(nl, grid, x, r, cutoff, skin)
   npairs = nl%npairs
   if (npairs > capacity) then
-    status = status_invalid_input
+    status = status_capacity
     return
   end if
   m = 0
@@ -135,17 +138,18 @@ end subroutine neighbour_pairs
 !> Random sequential addition of one layer in the slab [z_lo, z_hi] until the particle
 !> volume (disc area in 2D) reaches target. law: 0 congruent (radius), 1 truncated
 !> Gaussian (mean, std, r_lo, r_hi). keep_radius /= 0: retry a drawn radius until it is
-!> placed (exact size law) instead of drawing a new one each try (SPEC 1). state: the six MRG32k3a words (integers below 2**32,
-!> carried as doubles, which hold them exactly), advanced in place. tries: centres drawn.
-!> status 3: max_tries consecutive failed tries (RSA saturated);
-!> status 4: capacity too small or invalid input.
+!> placed (exact size law) instead of drawing a new one each try (docs/model.md, section 1).
+!> state: the six MRG32k3a words (integers below 2**32, carried as doubles, which hold
+!> them exactly), advanced in place. tries: centres drawn.
+!> status_rsa_saturated: max_tries consecutive failed tries; status_capacity: more than
+!> capacity particles are needed; status_invalid_input: invalid law, sizes or state.
 subroutine rsa_layer(x_old, r_old, nd, n_old, box, z_lo, z_hi, target, law, radius, mean, &
                      std, r_lo, r_hi, keep_radius, state, max_tries, capacity, x_new, r_new, n_new, tries, &
                      status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use, intrinsic :: iso_fortran_env, only: int64
   use pypack_rsa, only: rsa_fill => rsa_layer
-  implicit none
+  implicit none (type, external)
   integer(c_int), intent(in) :: nd, n_old, law, keep_radius, max_tries, capacity
   real(c_double), intent(in) :: x_old(nd, n_old), r_old(n_old), box(3), z_lo, z_hi, target
   real(c_double), intent(in) :: radius, mean, std, r_lo, r_hi
@@ -165,3 +169,15 @@ subroutine rsa_layer(x_old, r_old, nd, n_old, box, z_lo, z_hi, target, law, radi
   n_new = n
   status = stat
 end subroutine rsa_layer
+
+!> The status codes of the compiled core, in the order ok, nonfinite, overlap,
+!> rsa_saturated, invalid_input, unsupported, capacity (pypack.core.Status).
+subroutine status_codes(codes)
+  use, intrinsic :: iso_c_binding, only: c_int
+  use pypack_kinds, only: status_ok, status_nonfinite, status_overlap, status_rsa_saturated, &
+                          status_invalid_input, status_unsupported, status_capacity
+  implicit none (type, external)
+  integer(c_int), intent(out) :: codes(7)
+  codes = [status_ok, status_nonfinite, status_overlap, status_rsa_saturated, &
+           status_invalid_input, status_unsupported, status_capacity]
+end subroutine status_codes

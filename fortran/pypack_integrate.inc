@@ -1,9 +1,10 @@
 ! Body of the modules pypack_integrate_2d and pypack_integrate_3d (included by both).
 ! The including module defines the parameters nd (space dimension: 2 or 3) and
 ! ns (spin components: 1 in 2D, 3 in 3D), so that each dimension is compiled for its
-! own number of components and no 2D scene carries a third one (DESIGN section 2).
+! own number of components and no 2D scene carries a third one (docs/model.md, section 3).
 
-  !> Settle one stage: run up to nsteps explicit steps (SPEC section 3) inside Fortran.
+  !> Settle one stage: run up to nsteps explicit steps (paper's Algorithm 2, docs/model.md, section 3) inside
+  !> Fortran.
   !> w is (ns, n) when p%rotations, (ns, 0) otherwise: no spin work, no moments.
   !> ke(k) is the kinetic energy (J) after step ke_step(k); unused samples keep step 0.
   subroutine settle(p, n, x, v, w, r, nsteps, steps_done, nrebuilds, max_overlap, &
@@ -39,7 +40,7 @@
     inv_r = 1.0_dp / r
     if (p%rotations) then
       allocate(tq(ns, n), inv_j(n))
-      inv_j = 1.0_dp / (0.4_dp * mass * r**2)     ! sphere: j = (2/5) m r^2 (SPEC 2)
+      inv_j = 1.0_dp / (0.4_dp * mass * r**2)     ! sphere: j = (2/5) m r^2 (docs/model.md, section 2)
     else
       allocate(tq(ns, 0), inv_j(0))
     end if
@@ -159,7 +160,7 @@
   end subroutine compute_forces
 
   !> Rigid walls: x_k = 0 and x_k = box(k) on the lateral axes, the floor x_nd = 0, no
-  !> lid. Same law as a pair with r* = r_i, m* = m_i and the wall's E* (SPEC 2).
+  !> lid. Same law as a pair with r* = r_i, m* = m_i and the wall's E* (docs/model.md, section 2).
   subroutine wall_contacts(p, n, x, v, w, r, mass, inv_r, f, tq, step_overlap)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n
@@ -195,7 +196,7 @@
     end subroutine wall_contact
   end subroutine wall_contacts
 
-  !> Hertz coefficients of every listed pair (SPEC 2, eq. 7 corrected), computed once
+  !> Hertz coefficients of every listed pair (paper eq. 7, corrected: docs/model.md, section 6), computed once
   !> per list build: F_n = k delta^(3/2) + d delta^(1/4) d(delta)/dt with
   !> k = (4/3) E* sqrt(r*) and d = 2 xi sqrt(2 sqrt(r*) E* m*).
   subroutine pair_coefficients(p, n, r, mass, nl, pair_k, pair_d)
@@ -275,7 +276,7 @@
         rs = ri + rj
         d = sqrt(d2)
         nvec = dx * (1.0_dp / d)
-        delta = rs - d                                          ! SPEC 2: delta > 0
+        delta = rs - d                                          ! delta > 0 in contact (eq. 9, sign corrected)
         overlap = max(overlap, delta * max(inv_r(i), inv_r(j)))
         dv = v(:, j) - vi
         rate = -sum(dv * nvec)                                  ! d(delta)/dt
@@ -283,7 +284,7 @@
         fn = max(0.0_dp, pair_k(k) * delta * sq + pair_d(k) * sqrt(sq) * rate)  ! >= 0
         fvec = -fn * nvec
         if (p%use_friction .and. fn > 0.0_dp) then
-          ! Tangential contact-point sliding velocity (SPEC 2):
+          ! Tangential contact-point sliding velocity (eq. 14 corrected, docs/model.md, section 6):
           ! (v_j - r_j w_j x n) - (v_i + r_i w_i x n), minus its normal part -rate n;
           ! the spin terms are normal to n already.
           u = dv + rate * nvec
@@ -321,7 +322,7 @@
     if (p%rotations) tq(:, i) = tq(:, i) + ti
   end subroutine pair_row
 
-  !> Force on i of one contact (SPEC 2) with friction coefficient mu, and mvec = n x F_t, whose moments are
+  !> Force on i of one contact (docs/model.md, section 2) with friction coefficient mu, and mvec = n x F_t, whose moments are
   !> r_i mvec on i and r_j mvec on j. dv = v_j - v_i; for a wall, r_j = 0 and w_j = 0.
   pure subroutine contact_law(p, nvec, delta, rstar, mstar, estar, mu, dv, ri, rj, wi, wj, &
                               fvec, mvec)
@@ -335,7 +336,7 @@
     fvec = -fn * nvec
     mvec = 0.0_dp
     if (mu <= 0.0_dp .or. fn <= 0.0_dp) return
-    ! Sliding velocity of the contact points, r_i^C = r_i n, r_j^C = -r_j n (SPEC 2).
+    ! Sliding velocity of the contact points, r_i^C = r_i n, r_j^C = -r_j n (eq. 14 corrected).
     u = dv
     if (p%rotations) u = u - spin_cross(wj, rj * nvec) - spin_cross(wi, ri * nvec)
     u = u - dot_product(u, nvec) * nvec
@@ -346,7 +347,7 @@
     if (p%rotations) mvec = wedge(nvec, slip * u)
   end subroutine contact_law
 
-  !> One theta = 0 step (SPEC 3). Algorithm 2 advances x with v(t+dt); forward Euler
+  !> One theta = 0 step (docs/model.md, section 3). Algorithm 2 advances x with v(t+dt); forward Euler
   !> with v(t). drift is the largest squared displacement since the last list build,
   !> or NaN/Inf if the state is no longer finite.
   subroutine advance(p, n, x, v, w, f, tq, inv_m, inv_j, xref, drift)

@@ -1,21 +1,21 @@
 !> The scalars of one settling stage, gathered once by the API layer.
 !> Feature switches (rotations, friction, drag, near-field) are fixed here, outside the
-!> step loop, so that each scene pays only for the physics it has (DESIGN section 2).
+!> step loop, so that each scene pays only for the physics it has (docs/model.md, section 3).
 module pypack_params
   use pypack_kinds, only: dp
-  implicit none
+  implicit none (type, external)
   private
   public :: settle_params, integrator_algorithm2, integrator_forward_euler, tiny_slip
 
-  integer, parameter :: integrator_algorithm2 = 0      !< SPEC 3: x(t+dt) = x(t) + dt v(t+dt)
-  integer, parameter :: integrator_forward_euler = 1   !< SPEC 3: x(t+dt) = x(t) + dt v(t)
-  !> Sliding speeds below this (m/s) have no direction: no friction force (SPEC 2).
+  integer, parameter :: integrator_algorithm2 = 0      !< paper's Algorithm 2: x(t+dt) = x(t) + dt v(t+dt)
+  integer, parameter :: integrator_forward_euler = 1   !< eq. 21 read literally: x(t+dt) = x(t) + dt v(t)
+  !> Sliding speeds below this (m/s) have no direction: no friction force (docs/model.md, section 2).
   real(dp), parameter :: tiny_slip = 1.0e-12_dp
 
   type :: settle_params
     real(dp) :: box(3) = 0.0_dp          !< domain lengths (L, B) along the lateral axes, m
     real(dp) :: density = 1000.0_dp      !< rho, kg/m^3
-    real(dp) :: estar = 0.0_dp           !< particle-particle E*, Pa (SPEC 2)
+    real(dp) :: estar = 0.0_dp           !< particle-particle E*, Pa (paper eq. 8)
     real(dp) :: estar_wall = 0.0_dp      !< particle-wall E*, Pa
     real(dp) :: damping = 0.0_dp         !< xi, Wellmann-Wriggers damping ratio
     real(dp) :: friction = 0.0_dp        !< mu_d, sliding friction coefficient

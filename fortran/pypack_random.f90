@@ -5,9 +5,9 @@
 module pypack_random
   use, intrinsic :: iso_fortran_env, only: int64
   use pypack_kinds, only: dp, pi
-  implicit none
+  implicit none (type, external)
   private
-  public :: rng_uniform, rng_normal, rng_truncated_normal, rng_valid_state
+  public :: rng_uniform, rng_truncated_normal, rng_valid_state
 
   integer(int64), parameter :: m1 = 4294967087_int64, m2 = 4294944443_int64
   integer(int64), parameter :: a12 = 1403580_int64, a13 = 810728_int64

@@ -1,16 +1,17 @@
-!> Random sequential addition of one layer (SPEC section 1) on a linked-cell grid.
+!> Random sequential addition of one layer (docs/model.md, section 1) on a linked-cell grid.
 !> Each try draws a radius from the law, then a centre uniformly such that the particle
 !> lies wholly inside the slab [z_lo, z_hi] and the lateral walls, and accepts it if it
-!> overlaps no particle, old or new (SPEC 1). Near saturation large radii fail more often
+!> overlaps no particle, old or new. Near saturation large radii fail more often
 !> than small ones, so the placed sizes lean toward small radii. With keep_radius, a
 !> drawn radius is instead retried until it is placed: the placed sizes follow the law
 !> exactly, but a slab only a few large diameters thick can then saturate. Each try
 !> costs O(1), so a layer costs O(N).
 module pypack_rsa
   use, intrinsic :: iso_fortran_env, only: int64
-  use pypack_kinds, only: dp, pi, status_ok, status_rsa_saturated, status_invalid_input
+  use pypack_kinds, only: dp, pi, status_ok, status_rsa_saturated, status_invalid_input, &
+                          status_capacity
   use pypack_random, only: rng_uniform, rng_truncated_normal, rng_valid_state
-  implicit none
+  implicit none (type, external)
   private
   public :: rsa_layer, law_congruent, law_gaussian
 
@@ -23,7 +24,8 @@ contains
   !> x_old, r_old: particles already in the domain (only those reaching into the slab
   !> matter). box(1:nd-1): lateral extents. New particles go to x_new(:, 1:n_new).
   !> status: ok; rsa_saturated after max_tries consecutive failed tries;
-  !> invalid_input when capacity is too small or the law/state is invalid.
+  !> capacity when x_new/r_new are full (the caller grows them and calls again with the
+  !> state it passed in); invalid_input when the law, the sizes or the state are invalid.
   subroutine rsa_layer(x_old, r_old, box, z_lo, z_hi, target, law, radius, mean, std, &
                        r_lo, r_hi, keep_radius, state, max_tries, x_new, r_new, n_new, tries, &
                        status)
@@ -74,7 +76,7 @@ contains
     volume = 0.0_dp
     do while (volume < target)
       if (n_new == capacity) then
-        status = status_invalid_input
+        status = status_capacity
         return
       end if
       fails = 0

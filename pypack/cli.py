@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._version import __version__
 from .errors import PypackError
 
 
@@ -99,6 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Dense random packs of spheres (3D) and discs (2D) for DEM: layers "
                     "placed by random sequential addition, each settled by gravity "
                     "(Campello & Cassares 2016).")
+    parser.add_argument("--version", action="version", version=f"pypack {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("pack", help="generate one pack from a scene TOML",

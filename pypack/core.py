@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 import time
 from typing import Any
 
@@ -14,12 +15,19 @@ from .results import State
 from .scene import Scene
 from .sizes import law_arguments, particle_volume
 
-STATUS_OK = 0
-STATUS_NONFINITE = 1
-STATUS_OVERLAP = 2
-STATUS_RSA_SATURATED = 3
-STATUS_INVALID_INPUT = 4
-STATUS_UNSUPPORTED = 5
+
+class Status(enum.IntEnum):
+    """Status codes of the compiled core (fortran/pypack_kinds.f90 holds the same table;
+    tests/test_core_api.py checks that the two agree)."""
+
+    OK = 0
+    NONFINITE = 1          #: a position or velocity became NaN/Inf
+    OVERLAP = 2            #: an overlap passed dynamics.max_overlap: the step is too large
+    RSA_SATURATED = 3      #: RSA found no free place in layers.max_tries tries
+    INVALID_INPUT = 4      #: sizes, radii or scalars out of range
+    UNSUPPORTED = 5        #: a requested scheme is not implemented
+    CAPACITY = 6           #: an output buffer is too small: grow it and call again
+
 
 INTEGRATORS = {"algorithm2": 0, "forward-euler": 1}
 
@@ -64,29 +72,32 @@ def cell_order(positions: np.ndarray, cell: float) -> np.ndarray:
 def raise_for_status(status: int, scene: Scene, dt: float, steps: int,
                      max_overlap: float) -> None:
     """Turn a core status into an exception a user understands."""
-    if status == STATUS_OK:
+    if status == Status.OK:
         return
-    if status == STATUS_OVERLAP and steps == 0:
+    if status == Status.OVERLAP and steps == 0:
         raise ParameterError(
             f"positions: the initial configuration already overlaps (a pair, or a particle "
             f"across a wall) by {max_overlap:.3g} of the smaller radius, beyond "
             f"dynamics.max_overlap = {scene.dynamics.max_overlap:g}")
-    if status in (STATUS_NONFINITE, STATUS_OVERLAP):
-        what = ("the state became non-finite (NaN/Inf)" if status == STATUS_NONFINITE else
+    if status in (Status.NONFINITE, Status.OVERLAP):
+        what = ("the state became non-finite (NaN/Inf)" if status == Status.NONFINITE else
                 f"an overlap reached {max_overlap:.3g} of the smaller radius "
                 f"(bound dynamics.max_overlap = {scene.dynamics.max_overlap:g})")
         try:
-            advice = f"the Hertz step t_c/5 of SPEC eq. 23 is {hertz_step(scene):.3e} s"
+            advice = f"the Hertz step t_c/5 of the paper's eq. 23 is {hertz_step(scene):.3e} s"
         except ParameterError:
-            advice = "see SPEC eq. 23 for the Hertz step"
+            advice = "the Hertz step t_c/5 of the paper's eq. 23 needs gravity and a layer"
         raise UnstableStepError(
             f"unstable time step: after {steps} steps at dt = {dt:.3e} s {what}; {advice}; "
             'use a smaller dynamics.dt or dt = "auto"')
-    if status == STATUS_RSA_SATURATED:
+    if status == Status.RSA_SATURATED:
         raise RSASaturationError("random sequential addition saturated")
-    if status == STATUS_UNSUPPORTED:
-        raise ParameterError("the compiled core does not support this scheme")
-    raise ParameterError(f"the compiled core rejected its input (status {status})")
+    if status == Status.UNSUPPORTED:
+        raise ParameterError(
+            f"dynamics.integrator = {scene.dynamics.integrator!r} is not supported by the "
+            "compiled core; use one of " + ", ".join(repr(k) for k in INTEGRATORS))
+    name = Status(status).name if status in Status._value2member_map_ else str(status)
+    raise ParameterError(f"the compiled core rejected its input (status {name})")
 
 
 def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration: float,
@@ -155,14 +166,18 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
 
     t0 = time.perf_counter()
     steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
-        x, v, w, r, box, scene.particles.density, mat.young, mat.poisson,
-        mat.wall_young or mat.young, mat.poisson if mat.wall_poisson is None else mat.wall_poisson,
-        mat.damping, mat.friction,
-        mat.friction if mat.wall_friction is None else mat.wall_friction, frc.gravity, frc.drag, vfluid,
-        nf.alpha1, nf.beta1, nf.alpha2, nf.beta2, nf.cutoff,
-        dt, skin, dyn.max_overlap, dyn.ke_stop, min(ke_stop_from, 2**31 - 1),
-        INTEGRATORS[dyn.integrator], threads,
-        nsteps, KE_SAMPLES)
+        x=x, v=v, w=w, r=r, box=box, density=scene.particles.density,
+        young=mat.young, poisson=mat.poisson,
+        young_wall=mat.wall_young or mat.young,
+        poisson_wall=mat.poisson if mat.wall_poisson is None else mat.wall_poisson,
+        damping=mat.damping, friction=mat.friction,
+        wall_friction=mat.friction if mat.wall_friction is None else mat.wall_friction,
+        gravity=frc.gravity, drag=frc.drag, vfluid=vfluid,
+        alpha1=nf.alpha1, beta1=nf.beta1, alpha2=nf.alpha2, beta2=nf.beta2, cutoff=nf.cutoff,
+        dt=dt, skin=skin, max_overlap_bound=dyn.max_overlap, ke_stop=dyn.ke_stop,
+        ke_stop_from=min(ke_stop_from, 2**31 - 1),
+        integrator=INTEGRATORS[dyn.integrator], nthreads=threads,
+        nsteps=nsteps, nke=KE_SAMPLES)
     wall = time.perf_counter() - t0
     raise_for_status(int(status), scene, dt, int(steps), float(max_overlap))
     keep = ke_step > 0
@@ -195,10 +210,11 @@ def neighbour_pairs(positions: Any, radii: Any, cutoff: float = 0.0,
     capacity = max(16, 8 * r.size)
     eps = max(skin, 1e-300)
     while True:
-        pairs, npairs, status = _core.neighbour_pairs(x, r, cutoff, eps, capacity)
-        if status == STATUS_OK:
+        pairs, npairs, status = _core.neighbour_pairs(x=x, r=r, cutoff=cutoff, skin=eps,
+                                                      capacity=capacity)
+        if status == Status.OK:
             break
-        if npairs <= capacity:
+        if status != Status.CAPACITY:
             raise ParameterError("neighbour_pairs: radii must be > 0 m and positions 2D or 3D")
         capacity = int(npairs)
     out = pairs[:, :npairs].T.astype(np.int64) - 1
@@ -225,7 +241,7 @@ def rng_state(seed: int | np.random.SeedSequence) -> np.ndarray:
 
 def rsa_layer(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: float,
               z_hi: float, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """Random sequential addition of one layer in the slab [z_lo, z_hi] (SPEC 1).
+    """Random sequential addition of one layer in the slab [z_lo, z_hi] (docs/model.md §1).
 
     Particles are added until their volume (disc area in 2D) reaches
     ``layers.density`` times the slab's; old ``positions``/``radii`` are obstacles.
@@ -252,10 +268,18 @@ def rsa_layer(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: floa
     box = np.zeros(3)
     box[: dim - 1] = scene.domain.lateral
     law, radius, mean, std, lo, hi = law_arguments(p)
-    x_new, r_new, n_new, tries, status = _core.rsa_layer(
-        x_old, r_old, box, z_lo, z_hi, target, law, radius, mean, std, lo, hi,
-        int(scene.layers.keep_radius), state, scene.layers.max_tries, capacity)
-    if status == STATUS_RSA_SATURATED:
+    start = state.copy()
+    while True:
+        x_new, r_new, n_new, tries, status = _core.rsa_layer(
+            x_old=x_old, r_old=r_old, box=box, z_lo=z_lo, z_hi=z_hi, target=target, law=law,
+            radius=radius, mean=mean, std=std, r_lo=lo, r_hi=hi,
+            keep_radius=int(scene.layers.keep_radius), state=state,
+            max_tries=scene.layers.max_tries, capacity=capacity)
+        if status != Status.CAPACITY:
+            break
+        state[:] = start                 # the same draws again, with room for them all
+        capacity *= 2
+    if status == Status.RSA_SATURATED:
         sat = "0.547 (2D discs)" if dim == 2 else "0.38 (3D spheres)"
         raise RSASaturationError(
             f"layers.density = {scene.layers.density:g} is not reachable by random sequential "

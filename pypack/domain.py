@@ -1,4 +1,4 @@
-"""Bulk shapes: volumes, partial volumes at the cut height H_d (SPEC 4), bed heights."""
+"""Bulk shapes: volumes, partial volumes at the cut height H_d (eq. 22), bed heights."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ def bulk_volume(scene: Scene, height: float | None = None) -> float:
 
 
 def volume_below(vertical: np.ndarray, radii: np.ndarray, cut: float, dim: int) -> np.ndarray:
-    """Part of each particle below the plane at height cut (SPEC 4).
+    """Part of each particle below the plane at height cut (docs/model.md §4).
 
     Whole particles below count whole, those above nothing; a straddling one counts its
     circular segment (2D, m^2) or spherical cap (3D, m^3) below the cut.
@@ -33,7 +33,7 @@ def volume_below(vertical: np.ndarray, radii: np.ndarray, cut: float, dim: int) 
 
 def packing_density(positions: np.ndarray, radii: np.ndarray, scene: Scene,
                     cut: float | None = None) -> float:
-    """phi = V_P / V of SPEC eq. 22, counting only the parts below H_d (or cut)."""
+    """phi = V_P / V of the paper's eq. 22, counting only the parts below H_d (or cut)."""
     dim = scene.domain.dimension
     h = scene.domain.height if cut is None else cut
     vp = volume_below(np.asarray(positions)[:, dim - 1], radii, h, dim).sum()
@@ -48,7 +48,7 @@ def max_height(positions: np.ndarray, radii: np.ndarray) -> float:
 
 
 def surface_height(positions: np.ndarray, radii: np.ndarray, scene: Scene) -> float:
-    """Free-surface height, m (SPEC 1, rule "surface").
+    """Free-surface height, m (docs/model.md §1, rule "surface").
 
     The lateral domain is cut into columns about one mean diameter wide; the height is
     the mean over columns of the highest particle top in each column (a column with no

@@ -12,7 +12,7 @@ class ParameterError(PypackError, ValueError):
 
 
 class UnstableStepError(PypackError):
-    """The time step is too large for the contact stiffness (SPEC eq. 23)."""
+    """The time step is too large for the contact stiffness (the paper's eq. 23)."""
 
 
 class RSASaturationError(PypackError):

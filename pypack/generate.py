@@ -1,4 +1,4 @@
-"""Algorithm 1 of the paper (SPEC section 1): RSA layers settled by gravity until the
+"""Algorithm 1 of the paper (docs/model.md §1): RSA layers settled by gravity until the
 bed reaches the desired height; the :class:`Pack` result."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from .scene import Scene
 
 
 def bed_height(positions: np.ndarray, radii: np.ndarray, scene: Scene) -> float:
-    """Bed height for the stop test, m, by the scene's rule ``layers.stop`` (SPEC 1)."""
+    """Bed height for the stop test, m, by the scene's rule ``layers.stop`` (docs/model.md §1)."""
     if scene.layers.stop == "max":
         return max_height(positions, radii)
     return surface_height(positions, radii, scene)
@@ -66,7 +66,7 @@ def _progress_bar(enabled: bool, scene: Scene) -> Any:
 
 def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: bool = False,
              *, threads: int = 1, max_layers: int | None = None) -> Pack:
-    """Generate one pack by Algorithm 1 (SPEC section 1).
+    """Generate one pack by Algorithm 1 (docs/model.md §1).
 
     Layers are added by RSA in the slab [top, top + h0], where top = max(z + r), and the
     whole bed is settled by gravity for ``dynamics.settle_time``, until the bed height by

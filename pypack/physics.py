@@ -1,20 +1,26 @@
-"""Closed-form contact quantities of SPEC sections 2-3, used for time steps and messages."""
+"""Closed-form contact quantities (docs/model.md §2-3), used for time steps and messages.
+
+This module knows the scene only as a type: :mod:`pypack.scene` uses it (``Scene.fast``),
+not the other way round."""
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ParameterError, UnstableStepError
-from .scene import Scene
 
-#: Safety factor of the paper: dt <= t_c / 5 (SPEC section 3).
+if TYPE_CHECKING:
+    from .scene import Scene
+
+#: Safety factor of the paper: dt <= t_c / 5 (after eq. 23).
 STEPS_PER_COLLISION = 5.0
 
 
 def masses(radii: np.ndarray, density: float) -> np.ndarray:
-    """Sphere masses m = rho (4/3) pi r^3, kg (also in 2D: SPEC section 2)."""
+    """Sphere masses m = rho (4/3) pi r^3, kg (also in 2D: docs/model.md §2)."""
     return density * (4.0 / 3.0) * math.pi * np.asarray(radii, dtype=np.float64) ** 3
 
 
@@ -24,7 +30,7 @@ def effective_modulus(e_i: float, nu_i: float, e_j: float, nu_j: float) -> float
 
 
 def collision_time(mstar: float, rstar: float, estar: float, vrel: float) -> float:
-    """Hertz collision time, SPEC eq. 23: 2.87 [(m*)^2 / (r* E*^2 v_rel)]^(1/5), s."""
+    """Hertz collision time, the paper's eq. 23: 2.87 [(m*)^2 / (r* E*^2 v_rel)]^(1/5), s."""
     return 2.87 * (mstar**2 / (rstar * estar**2 * vrel)) ** 0.2
 
 
@@ -52,7 +58,7 @@ def scene_collision_time(scene: Scene, vrel: float | None = None) -> float:
 
 
 def hertz_step(scene: Scene, vrel: float | None = None) -> float:
-    """The Hertz step t_c / 5 of SPEC eq. 23, s."""
+    """The Hertz step t_c / 5 of the paper's eq. 23, s."""
     return scene_collision_time(scene, vrel) / STEPS_PER_COLLISION
 
 
@@ -67,7 +73,7 @@ def drag_step(scene: Scene) -> float:
 
 def time_step(scene: Scene) -> float:
     """The scene's dt, s: the given number, or for ``dt = "auto"`` the Hertz step t_c/5
-    of SPEC eq. 23, or the drag step m_min / c_fluid where that is shorter."""
+    of the paper's eq. 23, or the drag step m_min / c_fluid where that is shorter."""
     dt = scene.dynamics.dt
     return min(hertz_step(scene), drag_step(scene)) if dt == "auto" else float(dt)
 
@@ -87,6 +93,6 @@ def check_step(scene: Scene, dt: float) -> None:
     if dt > limit * tc:
         raise UnstableStepError(
             f"dynamics.dt = {dt:.3e} s is {dt / tc:.2f} t_c, beyond the stable "
-            f"{limit:.3g} t_c of {scene.dynamics.integrator} (t_c = {tc:.3e} s, SPEC eq. 23); "
+            f"{limit:.3g} t_c of {scene.dynamics.integrator} (t_c = {tc:.3e} s, the paper's eq. 23); "
             f'the Hertz step t_c/5 is {tc / STEPS_PER_COLLISION:.3e} s: use a smaller '
             'dynamics.dt or dt = "auto"')

@@ -1,4 +1,5 @@
-"""Packing density of SPEC section 4 against analytic segment areas and cap volumes."""
+"""Packing density of the paper's eq. 22 (docs/model.md §4) against analytic segment
+areas and cap volumes."""
 
 from __future__ import annotations
 

@@ -100,7 +100,7 @@ def test_gaussian_radii_follow_the_truncated_law():
 
 
 def test_redrawn_radii_lean_small_near_saturation():
-    """Default RSA (a new radius each try, SPEC 1) on a dense layer: large radii fail more
+    """Default RSA (a new radius each try, docs/model.md §1) on a dense layer: large radii fail more
     often, so the placed mean radius falls below the law's; with keep_radius it does not.
     A dilute layer (almost every try accepted) follows the law either way."""
     from pypack.core import rng_state, rsa_layer

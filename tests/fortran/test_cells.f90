@@ -3,7 +3,7 @@
 program test_cells
   use pypack_kinds, only: dp, status_ok
   use pypack_cells, only: cell_grid, neighbour_list, grid_build, neighbour_list_build
-  implicit none
+  implicit none (type, external)
   integer :: failures, trial
   integer, allocatable :: seed(:)
   integer :: nseed

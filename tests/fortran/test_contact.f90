@@ -1,13 +1,13 @@
 !> One pair force and one wall force (with friction and its moment) against values
-!> computed by hand from SPEC section 2 (E = 1e8 Pa, nu = 0.25, rho = 1000 kg/m^3,
+!> computed by hand from the contact law of docs/model.md, section 2 (E = 1e8 Pa, nu = 0.25, rho = 1000 kg/m^3,
 !> r = 0.01 m, xi = 0.1, mu = 0.2).
 program test_contact
   use pypack_kinds, only: dp, pi
   use pypack_params, only: settle_params
-  use pypack_contact, only: effective_modulus, hertz_collision_time
+  use pypack_contact, only: effective_modulus
   use pypack_cells, only: cell_grid, neighbour_list, grid_build, neighbour_list_build
   use pypack_integrate_3d, only: compute_forces, pair_coefficients
-  implicit none
+  implicit none (type, external)
   type(settle_params) :: p
   type(cell_grid) :: grid
   type(neighbour_list) :: nl
@@ -61,7 +61,7 @@ program test_contact
   call expect('pair friction moment on j', tq(3, 2), 0.01_dp * 0.2_dp * 5.028314888437672_dp, &
               1.0e-12_dp)
   ! Spin w_z = 10 rad/s on i moves its contact point at w r = 0.1 m/s along +y, with j:
-  ! no sliding, no friction (SPEC 2: contact-point velocities).
+  ! no sliding, no friction (contact-point velocities, paper eq. 14 corrected).
   w(3, 1) = 10.0_dp
   call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl)
   call expect('rolling contact: no friction', abs(f(2, 1)), 0.0_dp, 0.0_dp)
@@ -82,9 +82,6 @@ program test_contact
   call expect('wall friction -mu F_n', fw(1, 1), -0.2_dp * 1.4841768594311155_dp, 1.0e-12_dp)
   call expect('wall friction moment r mu F_n', tw(2, 1), 0.01_dp * 0.2_dp * 1.4841768594311155_dp, &
               1.0e-12_dp)
-  call expect('eq. 23 collision time', &
-              hertz_collision_time(mass(1) / 2, 0.005_dp, p%estar, 1.0_dp), &
-              2.87_dp * ((mass(1) / 2)**2 / (0.005_dp * p%estar**2))**0.2_dp, 1.0e-14_dp)
 
   if (failures > 0) then
     print '(a, i0, a)', 'test_contact: ', failures, ' failures'

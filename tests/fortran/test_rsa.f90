@@ -5,7 +5,7 @@ program test_rsa
   use, intrinsic :: iso_fortran_env, only: int64
   use pypack_kinds, only: dp, pi, status_ok, status_rsa_saturated
   use pypack_rsa, only: rsa_layer, law_congruent, law_gaussian
-  implicit none
+  implicit none (type, external)
   integer, parameter :: capacity = 4000
   real(dp) :: x_old(3, 2), r_old(2), x(3, capacity), r(capacity), x2(3, capacity), r2(capacity)
   real(dp) :: box(2), volume

@@ -1,0 +1,169 @@
+"""The package as a whole: no import cycles, modules of a readable size, the version
+written once, ``pypack --version`` and ``python -m pypack``, no reference to documents
+users do not have."""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+import re
+import subprocess
+import sys
+from importlib.metadata import version
+from pathlib import Path
+
+import pytest
+
+import pypack
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "pypack"
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _is_type_checking(node: ast.If) -> bool:
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def _imports(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
+    """Every import statement, in functions too, except under ``if TYPE_CHECKING:``."""
+    found: list[ast.Import | ast.ImportFrom] = []
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and _is_type_checking(node):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            found.append(node)
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return found
+
+
+def _compiled(name: str) -> bool:
+    """Is ``name`` a compiled extension module (e.g. pypack._core), a leaf of the graph?"""
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return False
+    return spec is not None and spec.origin is not None and not spec.origin.endswith(".py")
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the pypack modules it imports (relative and absolute)."""
+    files = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    graph: dict[str, set[str]] = {name: set() for name in files}
+    for name, path in files.items():
+        is_package = path.name == "__init__.py"
+        here = name.split(".") if is_package else name.split(".")[:-1]
+        for node in _imports(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                base = here[: len(here) - node.level + 1] if node.level else []
+                stem = ".".join(base + ([node.module] if node.module else []))
+                targets = [f"{stem}.{a.name}" if f"{stem}.{a.name}" in files else stem
+                           for a in node.names if not _compiled(f"{stem}.{a.name}")]
+            for target in targets:
+                while target and target not in files:      # pypack.x.y -> pypack.x
+                    target = target.rpartition(".")[0]
+                if target and target != name:
+                    graph[name].add(target)
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle as a list of modules, or None."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def dfs(node: str) -> list[str] | None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state and (cycle := dfs(nxt)):
+                return cycle
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (cycle := dfs(node)):
+            return cycle
+    return None
+
+
+def test_the_cycle_finder_finds_a_cycle() -> None:
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_no_import_cycle_in_the_package() -> None:
+    graph = import_graph()
+    assert "pypack.generate" in graph["pypack"]          # the graph sees the real imports
+    assert find_cycle(graph) is None, " -> ".join(find_cycle(graph) or [])
+
+
+def test_io_does_not_import_the_algorithm() -> None:
+    assert "pypack.generate" not in import_graph()["pypack.io"]
+
+
+@pytest.mark.parametrize("path", sorted(PACKAGE.rglob("*.py")), ids=lambda p: p.name)
+def test_module_is_of_readable_size(path: Path) -> None:
+    assert len(path.read_text().splitlines()) <= 600
+
+
+def test_version_is_the_one_in_meson_build() -> None:
+    meson = (ROOT / "meson.build").read_text()
+    written = re.search(r"version:\s*'([^']+)'", meson).group(1)
+    assert pypack.__version__ == version("pypack") == written
+    assert "version =" not in (ROOT / "pyproject.toml").read_text().split("[project]")[1] \
+        .split("\n[")[0]
+
+
+@pytest.mark.parametrize("command", [["pypack"], [sys.executable, "-m", "pypack"]])
+def test_version_flag(command: list[str]) -> None:
+    if command == ["pypack"]:
+        command = [str(Path(sys.executable).with_name("pypack"))]
+    out = subprocess.run(command + ["--version"], capture_output=True, text=True, timeout=60,
+                         check=True)
+    assert out.stdout.strip() == f"pypack {pypack.__version__}"
+
+
+def test_python_dash_m_pypack_runs_the_cli() -> None:
+    out = subprocess.run([sys.executable, "-m", "pypack", "--help"], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0 and "pack" in out.stdout and "study" in out.stdout
+
+
+INTERNAL_DOCUMENT = "SP" + "EC"    # the team's own notes, which users never see
+
+
+def _product_files() -> list[Path]:
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
+                             check=False).stdout.split()
+    if not tracked:
+        pytest.skip("not a git checkout")
+    keep = (".py", ".f90", ".in", ".inc", ".toml", ".md", ".build", ".sh", ".csv")
+    return [ROOT / f for f in tracked if f.endswith(keep) and (ROOT / f).is_file()]
+
+
+def test_no_reference_to_internal_documents() -> None:
+    word = re.compile(rf"\b{INTERNAL_DOCUMENT}\b")
+    hits = [f"{p.relative_to(ROOT)}:{i}" for p in _product_files()
+            for i, line in enumerate(p.read_text(errors="replace").splitlines(), 1)
+            if word.search(line)]
+    assert not hits, hits[:20]
