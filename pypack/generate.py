@@ -12,10 +12,11 @@ from typing import Any
 import numpy as np
 
 from ._version import __version__
+from .analysis.contacts import contacts_per_particle
 from .core import rng_state, rsa_layer, simulate
 from .domain import max_height, packing_density, surface_height
 from .errors import ParameterError, PypackError, UnsettledPackWarning
-from .physics import check_step, time_step
+from .physics import check_step, masses, time_step
 from .results import Pack
 from .scene import Scene
 
@@ -37,23 +38,13 @@ SETTLED_CONTACTS = 1.0
 def settling_state(positions: np.ndarray, radii: np.ndarray, energy: float,
                    scene: Scene) -> tuple[float, float]:
     """(KE / (N m g d), contacts per particle) at the end of a run; contacts include walls."""
-    from .core import neighbour_pairs
-    from .physics import masses
-
     n = radii.size
     if n == 0:
         return 0.0, 0.0
     scale = float(np.mean(masses(radii, scene.particles.density))) * scene.forces.gravity \
         * 2.0 * float(np.mean(radii)) * n
     ratio = energy / scale if scale > 0.0 else 0.0
-    pairs = neighbour_pairs(positions, radii)
-    d = np.linalg.norm(positions[pairs[:, 0]] - positions[pairs[:, 1]], axis=1)
-    touching = int(np.count_nonzero(d <= radii[pairs[:, 0]] + radii[pairs[:, 1]]))
-    walls = int(np.count_nonzero(positions[:, -1] <= radii))
-    for axis, extent in enumerate(scene.domain.lateral):
-        walls += int(np.count_nonzero(positions[:, axis] <= radii))
-        walls += int(np.count_nonzero(positions[:, axis] >= extent - radii))
-    return ratio, (2.0 * touching + walls) / n
+    return ratio, contacts_per_particle(positions, radii, scene.domain)
 
 
 def _progress_bar(enabled: bool, scene: Scene) -> Any:
