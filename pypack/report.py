@@ -45,7 +45,7 @@ def tables(ds: xr.Dataset) -> str:
     cells = _cells(ds)
     lines = ["# Packing study report", "",
              f"{ds.sizes['pack']} packs per cell; phi is the packing density below H_d "
-             "(SPEC eq. 22); std is the sample standard deviation (ddof = 1); CV = std/mean.",
+             "(eq. 22 of the paper); std is the sample standard deviation (ddof = 1); CV = std/mean.",
              "Bounds: " + ", ".join(f"{k} {v}" for k, v in BOUNDS.items()) + ".", "",
              "## Summary", "",
              "| cell | N (mean) | layers | phi mean ± std | CV | paper mean ± std | "

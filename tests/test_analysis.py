@@ -4,13 +4,16 @@ agreement with independent implementations (freud, and brute force in this file)
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pytest
 from conftest import small_scene
 
 import pypack
+import pypack.study
 from pypack import analysis
+from pypack.analysis.contacts import contacts_per_particle, touching_pairs, wall_touches
 
 # ---------------------------------------------------------------------------------------
 # Lattices and helpers
@@ -133,7 +136,7 @@ def test_steinhardt_on_perfect_lattices(name: str) -> None:
         assert np.all(s.n_neighbours == k)
     s6 = analysis.steinhardt(pos, 0.3, l=6, k=k)
     # ten Wolde: all k bonds solid where the neighbours' shells are complete too
-    src, dst = analysis._nearest(pos, k)
+    src, dst = analysis.neighbours.k_nearest(pos, k)
     deep = inner & (np.bincount(src, weights=~inner[dst], minlength=len(pos)) == 0)
     assert deep.sum() >= 8
     assert s6.crystalline[deep].all() and np.all(s6.solid_bonds[deep] == k)
@@ -158,14 +161,34 @@ def test_steinhardt_cutoff_neighbours_on_fcc() -> None:
 @pytest.mark.parametrize("dim", [2, 3])
 def test_nearest_neighbours_match_brute_force(dim: int) -> None:
     rng = np.random.default_rng(11)
-    # a dense cluster and a sparse halo: the halo needs the growing re-search
+    # a dense cluster and a sparse halo
     pos = np.concatenate([rng.normal(scale=0.05, size=(300, dim)),
                           rng.uniform(-1, 1, size=(40, dim))])
     k = 6 if dim == 2 else 12
-    src, dst = analysis._nearest(pos, k)
+    src, dst = analysis.neighbours.k_nearest(pos, k)
     assert np.all(np.bincount(src, minlength=len(pos)) == k)
     got = np.sort(dst.reshape(len(pos), k), axis=1)
     np.testing.assert_array_equal(got, np.sort(brute_neighbours(pos, k), axis=1))
+
+
+@pytest.mark.parametrize(("dim", "k"), [(2, 3), (2, 6), (3, 8), (3, 12)])
+def test_nearest_neighbour_ties_go_to_the_lowest_index(dim: int, k: int) -> None:
+    # integer lattice: exact ties at the k-th distance (4 at 1, 4 at sqrt 2 in 2D; 6 at 1,
+    # 12 at sqrt 2 in 3D); brute_neighbours orders by (distance, index)
+    g = np.stack(np.meshgrid(*[np.arange(6)] * dim, indexing="ij"), -1).reshape(-1, dim)
+    pos = g.astype(float)
+    src, dst = analysis.neighbours.k_nearest(pos, k)
+    np.testing.assert_array_equal(src, np.repeat(np.arange(len(pos)), k))
+    np.testing.assert_array_equal(dst.reshape(len(pos), k), brute_neighbours(pos, k))
+
+
+def test_nearest_neighbours_of_coincident_particles() -> None:
+    pos = np.repeat(np.random.default_rng(1).uniform(size=(30, 2)), 4, axis=0)
+    src, dst = analysis.neighbours.k_nearest(pos, 6)
+    np.testing.assert_array_equal(dst.reshape(len(pos), 6), brute_neighbours(pos, 6))
+    assert not np.any(src == dst)
+    src, dst = analysis.neighbours.k_nearest(pos[:4], 6)       # fewer than k others
+    assert len(src) == 12 and not np.any(src == dst)
 
 
 def test_steinhardt_matches_brute_force_reference() -> None:
@@ -177,7 +200,7 @@ def test_steinhardt_matches_brute_force_reference() -> None:
         s = analysis.steinhardt(pos, 0.01, l=ll)
         np.testing.assert_allclose(s.per_particle, q, rtol=1e-12, atol=1e-13)
         assert s.mean == pytest.approx(q.mean(), rel=1e-12)
-        assert s.order == pytest.approx(q_global, rel=1e-10)
+        assert s.global_order == pytest.approx(q_global, rel=1e-10)
     # cutoff neighbours
     r_max = 0.12
     d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
@@ -199,7 +222,7 @@ def test_hexatic_matches_brute_force_reference() -> None:
     h = analysis.hexatic(pos, 0.01)
     np.testing.assert_allclose(h.psi6, psi, rtol=0, atol=1e-12)
     assert h.mean == pytest.approx(np.abs(psi).mean(), rel=1e-12)
-    assert h.order == pytest.approx(abs(psi.mean()), rel=1e-12)
+    assert h.global_order == pytest.approx(abs(psi.mean()), rel=1e-12)
 
 
 def test_agreement_with_freud() -> None:
@@ -214,7 +237,7 @@ def test_agreement_with_freud() -> None:
         ref.compute(system3, neighbors={"num_neighbors": 12})
         s = analysis.steinhardt(pos3, 0.01, l=ll)
         np.testing.assert_allclose(s.per_particle, ref.particle_order, atol=5e-4)
-        assert s.order == pytest.approx(float(ref.order), abs=5e-4)
+        assert s.global_order == pytest.approx(float(ref.order), abs=5e-4)
     sl = freud.order.SolidLiquid(6, q_threshold=0.7, solid_threshold=7)
     sl.compute(system3, neighbors={"num_neighbors": 12})
     s = analysis.steinhardt(pos3, 0.01)
@@ -244,6 +267,56 @@ def test_contacts_match_brute_force() -> None:
     np.testing.assert_array_equal(c.per_particle, touch.sum(0) + touch.sum(1))
     assert c.mean == pytest.approx(2 * len(ref) / n)
     assert c.walls.sum() == 0 and c.wall_flags.shape == (n, 0)
+
+
+def test_contact_primitives_match_brute_force() -> None:
+    rng = np.random.default_rng(9)
+    scene = small_scene(3)
+    dom = scene.domain
+    n = 600
+    r = rng.uniform(0.01, 0.02, size=n)
+    pos = rng.uniform(0, 1, size=(n, 3)) * np.array([dom.length, dom.width, dom.height])
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    gap = d - (r[:, None] + r[None])
+    for tol in (0.0, 0.05, -0.2):
+        ref = np.argwhere(np.triu(gap <= tol * np.minimum(r[:, None], r[None]), 1))
+        got = touching_pairs(pos, r, tol)
+        assert got.dtype == np.int64 and got.shape == (len(ref), 2)
+        np.testing.assert_array_equal(got, ref)
+    walls = (np.sum(pos[:, :2] - r[:, None] <= 0.0)
+             + np.sum(np.array([dom.length, dom.width]) - pos[:, :2] - r[:, None] <= 0.0)
+             + np.sum(pos[:, 2] - r <= 0.0))
+    assert walls > 0
+    assert wall_touches(pos, r, dom) == walls
+    assert wall_touches(pos, r, scene) == walls                 # a Scene works too
+    m = len(touching_pairs(pos, r))
+    assert m > 0
+    assert contacts_per_particle(pos, r) == pytest.approx(2 * m / n)
+    assert contacts_per_particle(pos, r, dom) == pytest.approx((2 * m + walls) / n)
+    assert contacts_per_particle(np.zeros((0, 3)), np.zeros(0)) == 0.0
+
+
+def test_contact_primitives_on_touching_discs() -> None:
+    # exactly touching (gap 0) counts, a gap of 1e-9 r does not
+    scene = pypack.Scene.from_dict({"domain": {"dimension": 2, "length": 2.0, "height": 1.0}})
+    pos = np.array([[0.25, 0.25], [0.75, 0.25], [1.25 + 0.25e-9, 0.25], [1.75, 0.6]])
+    np.testing.assert_array_equal(touching_pairs(pos, 0.25), [[0, 1]])
+    np.testing.assert_array_equal(touching_pairs(pos, 0.25, 1e-8), [[0, 1], [1, 2]])
+    # 0: x = 0 and the floor; 1, 2: the floor; 3: x = L
+    assert wall_touches(pos, 0.25, scene.domain) == 5
+    assert contacts_per_particle(pos, 0.25, scene.domain) == pytest.approx((2 + 5) / 4)
+    assert contacts_per_particle(pos, 0.25) == pytest.approx(2 / 4)
+
+
+def test_contact_functions_live_in_the_contacts_module() -> None:
+    # the functions contacts() and fabric() hide their modules as attributes of the
+    # package; from-imports (as at the top of this file) reach the modules' contents
+    module = sys.modules["pypack.analysis.contacts"]
+    assert module.touching_pairs is touching_pairs is analysis.touching_pairs
+    assert module.wall_touches is wall_touches is analysis.wall_touches
+    assert module.contacts_per_particle is contacts_per_particle
+    assert analysis.contacts is module.contacts and callable(analysis.contacts)
+    assert analysis.fabric is sys.modules["pypack.analysis.fabric"].fabric
 
 
 # ---------------------------------------------------------------------------------------
@@ -334,7 +407,7 @@ def test_rdf_of_an_ideal_gas_is_one(dim: int) -> None:
     pos = rng.uniform(0, 1, size=(n, dim))
     g = analysis.rdf(pos, 0.0, r_max=0.1, bins=20, box=[(0, 1)] * dim)
     assert g.n_reference == pytest.approx(n * 0.8**dim, rel=0.05)
-    assert g.mean == pytest.approx(n)             # number density, 1 / m^dim
+    assert g.number_density == pytest.approx(n)             # number density, 1 / m^dim
     far = g.r > 0.03
     # the shells of all references overlap: their common error is the density
     # fluctuation of the reference region, ~1 / sqrt(n / 2), about 1 % here
@@ -353,9 +426,9 @@ def test_rdf_of_a_lattice_peaks_at_the_spacing() -> None:
 def test_density_profile_reproduces_the_pack_density(scene2d: pypack.Scene) -> None:
     pack = pypack.generate(scene2d, seed=3)
     prof = analysis.density_profile(pack, z_range=(0.0, scene2d.domain.height))
-    # SPEC 4, same cut; the profile starts at the floor, phi also counts the ~1e-3 r
+    # docs/model.md §4, same cut; the profile starts at the floor, phi also counts the ~1e-3 r
     # overlaps into it
-    assert prof.mean == pytest.approx(pack.phi, rel=1e-4)
+    assert prof.phi_overall == pytest.approx(pack.phi, rel=1e-4)
     assert prof.phi.max() <= 1.0 + 1e-9
     whole = analysis.density_profile(pack)
     area = float(np.sum(np.pi * pack.radii**2))
@@ -386,7 +459,7 @@ def test_wall_profile_shows_the_wall_layer(scene2d: pypack.Scene) -> None:
     d = 2 * float(pack.radii.mean())
     # discs touching the wall: dense near s = r, the gap behind them just past s = d
     assert w.phi[w.centres < 0.1 * d].mean() < w.phi[np.abs(w.centres - d / 2) < 0.1 * d].mean()
-    assert 0.5 < w.mean < 1.0
+    assert 0.5 < w.phi_overall < 1.0
 
 
 # ---------------------------------------------------------------------------------------
@@ -421,7 +494,7 @@ def test_random_3d_pack_in_the_literature_range(pack3d: pypack.Pack) -> None:
     # amorphous: global Q6 near 0 (Torquato et al. 2000: Q6 -> 0 for random packings,
     # ~1/sqrt(N) here; fcc 0.575); local q6 of dense random packs ~0.35-0.40 (Klumov et
     # al. 2011), above the ideal gas (~0.28 with 12 neighbours) and below hcp (0.485)
-    assert s.order < 0.1
+    assert s.global_order < 0.1
     assert 0.33 < s.per_particle[inner].mean() < 0.45
     assert s.crystalline[inner].mean() < 0.1
     # frictional random sphere packs: Z between ~4 (loose, high friction) and 6
@@ -446,17 +519,17 @@ def test_random_2d_pack_in_the_literature_range() -> None:
     # polydisperse discs do not crystallise: psi6 between the ideal gas (~0.37 with 6
     # neighbours) and a crystal (1), no global orientation
     assert 0.35 < h.per_particle[inner].mean() < 0.7
-    assert h.order < 0.3
+    assert h.global_order < 0.3
     # frictional discs: 3 (infinite friction) <= Z <= 4 (frictionless), Silbert 2010
     c = analysis.coordination(pack)
     assert 3.0 <= c.mean_no_rattlers <= 4.5
 
 
 def test_pack_measures(scene2d: pypack.Scene, pack3d: pypack.Pack) -> None:
-    m2 = analysis.pack_measures(pypack.generate(scene2d, seed=1))
+    m2 = pypack.study.pack_measures(pypack.generate(scene2d, seed=1))
     assert set(m2) == {"coordination", "coordination_no_rattlers", "rattler_fraction",
                        "fabric_anisotropy", "psi6", "psi6_global", "crystalline_fraction"}
-    m3 = analysis.pack_measures(pack3d)
+    m3 = pypack.study.pack_measures(pack3d)
     assert {"q6", "q6_global"} <= set(m3) and "psi6" not in m3
     for m in (m2, m3):
         for value, units, long_name in m.values():
