@@ -22,6 +22,7 @@
     real(dp), allocatable :: pair_k(:), pair_d(:)   ! per listed pair: Hertz stiffness, damping
     type(cell_grid) :: grid
     type(neighbour_list) :: nl
+    type(thread_forces) :: work
     real(dp) :: reach, half_skin2, step_overlap, drift, energy
     integer :: step, nke, next_sample, isample
     integer, parameter :: ke_stop_every = 100
@@ -54,7 +55,8 @@
     isample = 1
     next_sample = sample_step(1)
     do step = 1, nsteps
-      call compute_forces(p, n, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, step_overlap)
+      call compute_forces(p, n, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, step_overlap, &
+                          work)
       max_overlap = max(max_overlap, step_overlap)
       if (step_overlap > p%max_overlap) then
         status = status_overlap
@@ -114,9 +116,10 @@
 
   !> Total force and moment on every particle: gravity, drag, pair contacts from the
   !> half list (Newton's third law), near-field pairs, walls. step_overlap returns the
-  !> largest delta / min(r_i, r_j) of this step.
+  !> largest delta / min(r_i, r_j) of this step. work holds the per-thread buffers of the
+  !> parallel loop (allocated here on first use; untouched with one thread).
   subroutine compute_forces(p, n, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, &
-                            step_overlap)
+                            step_overlap, work)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
@@ -124,7 +127,8 @@
     real(dp), intent(in) :: pair_k(:), pair_d(:)
     real(dp), intent(inout) :: f(:, :), tq(:, :)
     real(dp), intent(out) :: step_overlap
-    integer :: i
+    type(thread_forces), intent(inout) :: work
+    integer :: i, j, t, team, lo, hi
 
     if (p%use_drag) then
       do i = 1, n
@@ -137,18 +141,47 @@
     if (p%rotations) tq = 0.0_dp
     step_overlap = 0.0_dp
 
-    ! Pair rows in parallel only with several threads: one thread runs the plain loop,
-    ! without the reduction copies of f and tq. Forces agree with the serial ones to
-    ! round-off (only the summation order differs); the static schedule fixes that order
-    ! for a given thread count, so a seed gives the same pack run after run.
+    ! Pair rows in parallel only with several threads; one thread runs the plain loop
+    ! into f and tq. With several, thread t takes a contiguous block of rows and sums
+    ! into its own buffers, which are then added to f and tq in thread order 1, 2, ...:
+    ! forces agree with the serial ones to round-off, and a seed gives the same pack for
+    ! the same thread count, run after run.
     if (p%nthreads > 1) then
-      !$omp parallel do num_threads(p%nthreads) schedule(static) default(shared) &
-      !$omp   private(i) reduction(+:f, tq) reduction(max:step_overlap)
-      do i = 1, n
-        call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, f, tq, &
-                      step_overlap)
+      if (.not. allocated(work%f)) then
+        allocate(work%f(nd, n, p%nthreads), work%tq(ns, size(tq, 2), p%nthreads), &
+                 work%overlap(p%nthreads))
+      end if
+      team = 1
+      !$omp parallel num_threads(p%nthreads) default(shared) private(i, j, t, lo, hi)
+      t = 1
+      !$ t = omp_get_thread_num() + 1
+      !$omp single
+      !$ team = omp_get_num_threads()
+      !$omp end single
+      lo = int((int(t - 1, int64) * n) / team) + 1
+      hi = int((int(t, int64) * n) / team)
+      work%f(:, :, t) = 0.0_dp
+      if (p%rotations) work%tq(:, :, t) = 0.0_dp
+      work%overlap(t) = 0.0_dp
+      do i = lo, hi
+        call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, &
+                      work%f(:, :, t), work%tq(:, :, t), work%overlap(t))
       end do
-      !$omp end parallel do
+      !$omp barrier
+      !$omp do schedule(static)
+      do j = 1, n
+        do t = 1, team
+          f(:, j) = f(:, j) + work%f(:, j, t)
+        end do
+        if (p%rotations) then
+          do t = 1, team
+            tq(:, j) = tq(:, j) + work%tq(:, j, t)
+          end do
+        end if
+      end do
+      !$omp end do
+      !$omp end parallel
+      step_overlap = maxval(work%overlap(1:team))
     else
       do i = 1, n
         call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, f, tq, &

@@ -5,7 +5,7 @@ module pypack_params
   use pypack_kinds, only: dp
   implicit none (type, external)
   private
-  public :: settle_params, integrator_algorithm2, integrator_forward_euler, tiny_slip
+  public :: settle_params, thread_forces, integrator_algorithm2, integrator_forward_euler, tiny_slip
 
   integer, parameter :: integrator_algorithm2 = 0      !< paper's Algorithm 2: x(t+dt) = x(t) + dt v(t+dt)
   integer, parameter :: integrator_forward_euler = 1   !< eq. 21 read literally: x(t+dt) = x(t) + dt v(t)
@@ -37,4 +37,13 @@ module pypack_params
     logical :: use_drag = .false.
     logical :: use_nearfield = .false.
   end type settle_params
+
+  !> Per-thread force and moment buffers of the parallel pair loop, combined in a fixed
+  !> thread order so that a seed gives the same pack for a given thread count (an OpenMP
+  !> reduction combines the threads' sums in whatever order they finish).
+  type :: thread_forces
+    real(dp), allocatable :: f(:, :, :)        !< (nd, n, threads)
+    real(dp), allocatable :: tq(:, :, :)       !< (ns, n or 0, threads)
+    real(dp), allocatable :: overlap(:)        !< (threads) largest delta / r of the step
+  end type thread_forces
 end module pypack_params

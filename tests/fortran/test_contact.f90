@@ -3,12 +3,13 @@
 !> r = 0.01 m, xi = 0.1, mu = 0.2).
 program test_contact
   use pypack_kinds, only: dp, pi
-  use pypack_params, only: settle_params
+  use pypack_params, only: settle_params, thread_forces
   use pypack_contact, only: effective_modulus
   use pypack_cells, only: cell_grid, neighbour_list, grid_build, neighbour_list_build
   use pypack_integrate_3d, only: compute_forces, pair_coefficients
   implicit none (type, external)
   type(settle_params) :: p
+  type(thread_forces) :: work
   type(cell_grid) :: grid
   type(neighbour_list) :: nl
   real(dp) :: x(3, 2), v(3, 2), w(3, 2), r(2), mass(2), f(3, 2), tq(3, 2), ovl
@@ -41,7 +42,7 @@ program test_contact
   call grid_build(grid, x, 0.021_dp, status)
   call neighbour_list_build(nl, grid, x, r, 0.0_dp, p%skin)
   call pair_coefficients(p, 2, r, mass, nl, pair_k, pair_d)
-  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl)
+  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl, work)
   ! hand: (4/3) E* sqrt(0.005) (1e-4)^1.5 = 5.02831 N; d* = 2.51372 N s/m; F = 5.02831 + 0.5 d*
   call expect('pair normal force on i', f(1, 1), -6.285172760810359_dp, 1.0e-12_dp)
   call expect('pair force on j (third law)', f(1, 2), 6.285172760810359_dp, 1.0e-12_dp)
@@ -53,7 +54,7 @@ program test_contact
   ! moments r (n x F_t) = 0.01 * 1.00566 N m about +z on both spheres.
   v = 0.0_dp
   v(2, 2) = 0.1_dp
-  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl)
+  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl, work)
   call expect('pair friction on i', f(2, 1), 0.2_dp * 5.028314888437672_dp, 1.0e-12_dp)
   call expect('pair friction on j', f(2, 2), -0.2_dp * 5.028314888437672_dp, 1.0e-12_dp)
   call expect('pair friction moment on i', tq(3, 1), 0.01_dp * 0.2_dp * 5.028314888437672_dp, &
@@ -63,7 +64,7 @@ program test_contact
   ! Spin w_z = 10 rad/s on i moves its contact point at w r = 0.1 m/s along +y, with j:
   ! no sliding, no friction (contact-point velocities, paper eq. 14 corrected).
   w(3, 1) = 10.0_dp
-  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl)
+  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl, work)
   call expect('rolling contact: no friction', abs(f(2, 1)), 0.0_dp, 0.0_dp)
   w = 0.0_dp
 
@@ -76,7 +77,7 @@ program test_contact
   call grid_build(grid, xw, 0.021_dp, status)
   call neighbour_list_build(nl, grid, xw, rw, 0.0_dp, p%skin)
   call pair_coefficients(p, 1, rw, mw, nl, pair_k, pair_d)
-  call compute_forces(p, 1, xw, vw, ww, rw, mw, 1.0_dp / rw, nl, pair_k, pair_d, fw, tw, ovl)
+  call compute_forces(p, 1, xw, vw, ww, rw, mw, 1.0_dp / rw, nl, pair_k, pair_d, fw, tw, ovl, work)
   ! hand: (4/3) E* sqrt(0.01) (2e-5)^1.5 = 0.636037 N; d* = 2.82713 N s/m; F = 0.636037 + 0.3 d*
   call expect('wall normal force', fw(3, 1), 1.4841768594311155_dp, 1.0e-12_dp)
   call expect('wall friction -mu F_n', fw(1, 1), -0.2_dp * 1.4841768594311155_dp, 1.0e-12_dp)
