@@ -1,6 +1,7 @@
 """Throughput of the compiled core: particle-steps per second on settled dense beds.
 
-``pypack bench`` (and ``python -m pypack.bench``) builds, in memory and without RSA,
+``pypack bench`` (and ``python -m pypack.bench``) builds, in memory and without RSA
+(:func:`pypack.drivers.beds.build_bed`),
 
 - the 3D bed of the paper's example 5.3: about 8 000 spheres, r = 0.02 m, in a
   1 m x 1 m box, about 0.45 m deep;
@@ -10,12 +11,8 @@ and times fixed numbers of steps of :func:`pypack.simulate` on them: 1 and 2 thr
 with rotations on and off, the cost of each physics term on the 3D bed, and the cost
 per particle-step of 3D beds of 1e3, 8e3 and 1e5 spheres (the floor grows, the depth
 and the recipe stay, so the bed structure is the same; the cost must stay flat, O(N)).
-
-A bed is built from a jittered lattice of particles about half a diameter apart
-(:func:`lattice_gas`), which falls under ten times the scene's gravity with strong
-contact damping and then comes to rest under the scene's gravity with extra drag
-(:func:`settle_bed`): 4.6 to 5.2 contacts per sphere, a few surface spheres still
-rolling. Nothing is cached on disk.
+The beds have 4.6 to 5.2 contacts per sphere, a few surface spheres still rolling.
+Nothing is cached on disk.
 
 Every figure is the median of ``repeats`` runs, and the runs of all cases are
 interleaved (case A, B, C, A, B, C, ...), so that a machine that slows down or speeds up
@@ -32,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import platform
 import statistics
 import sys
@@ -42,35 +38,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import psutil
 
-from .core import neighbour_pairs, simulate
-from .physics import scene_collision_time, time_step
+from .analysis.contacts import contacts_per_particle
+from .core import simulate
+from .drivers.beds import AREAL_COUNT_3D, Bed, available_cores, build_bed
 from .scene import Scene
 
-#: Example 5.3 of the paper (SPEC section 5): 3D, congruent spheres r = 0.02 m.
-EXAMPLE_5_3: dict[str, Any] = {
-    "domain": {"dimension": 3, "length": 1.0, "width": 1.0, "height": 0.5},
-    "particles": {"radius": 0.02, "density": 1000.0},
-    "material": {"young": 1.0e8, "poisson": 0.25, "damping": 0.1, "friction": 0.2},
-    "forces": {"gravity": 2.0, "drag": 0.005},
-    "dynamics": {"rotations": True, "dt": 1.0e-4},
-}
-
-#: Example 5.1 of the paper: 2D, congruent discs r = 0.01 m.
-EXAMPLE_5_1: dict[str, Any] = {
-    "domain": {"dimension": 2, "length": 1.0, "height": 0.5},
-    "particles": {"radius": 0.01, "density": 1000.0},
-    "material": {"young": 1.0e8, "poisson": 0.25, "damping": 0.1, "friction": 0.2},
-    "forces": {"gravity": 2.0, "drag": 0.005},
-    "dynamics": {"rotations": True, "dt": 1.0e-4},
-}
-
-#: Particles per m^2 of floor of the 3D bed (8 000 spheres on 1 m x 1 m).
-AREAL_COUNT_3D = 8000.0
-#: Particles per m of floor of the 2D bed (1 320 discs on L = 1 m).
-LINEAR_COUNT_2D = 1320.0
-#: Lattice spacing of the initial gas, in radii (half a diameter of gap).
-LATTICE_SPACING = 2.5
 #: Near-field term of the cost table: a weak attraction alpha1 / d^2 (about 1e-3 of the
 #: weight at contact) with a cut-off of 2.5 radii.
 NEARFIELD_ALPHA1 = 1.0e-7
@@ -78,78 +52,18 @@ NEARFIELD_BETA1 = 2.0
 NEARFIELD_CUTOFF_RADII = 2.5
 
 
-@dataclass(frozen=True)
-class Bed:
-    """A settled bed, ready to be timed.
-
-    Attributes
-    ----------
-    label : str
-        Short description, e.g. ``"3D 8000 spheres"``.
-    scene : Scene
-        The scene of the bed (the paper's data, lateral size of the bed).
-    positions : (N, dim) float64, m
-    velocities : (N, dim) float64, m/s
-    spins : (N,) float64 in 2D, (N, 3) in 3D, rad/s
-    radii : (N,) float64, m
-    """
-
-    label: str
-    scene: Scene
-    positions: np.ndarray
-    velocities: np.ndarray
-    spins: np.ndarray
-    radii: np.ndarray
-
-    @property
-    def n(self) -> int:
-        """Number of particles."""
-        return int(self.radii.size)
-
-    @property
-    def dim(self) -> int:
-        """Space dimension, 2 or 3."""
-        return int(self.positions.shape[1])
-
-
-def available_cores() -> int:
-    """Cores this process may run on."""
+def _cpu_model() -> str:
+    """The CPU's model name: psutil does not give it, so the first ``model name`` of
+    ``/proc/cpuinfo`` on Linux, else :func:`platform.processor`."""
     try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:   # not Linux
-        return os.cpu_count() or 1
-
-
-def _cpu_times() -> tuple[float, float] | None:
-    """(idle, total) jiffies of all CPUs from /proc/stat, or None off Linux."""
-    try:
-        with open("/proc/stat", encoding="utf-8") as fh:
-            fields = [float(v) for v in fh.readline().split()[1:]]
-    except (OSError, ValueError):
-        return None
-    return fields[3] + (fields[4] if len(fields) > 4 else 0.0), sum(fields[:8])
-
-
-def idle_cores(window: float = 0.2) -> int:
-    """Cores idle right now (at least 1): the idle share of /proc/stat over ``window`` s.
-
-    The set-up runs use these: an OpenMP team larger than the idle cores waits at every
-    step's barrier for a descheduled thread and runs several times slower than one thread.
-    Without /proc/stat, the usable cores minus the 1-minute load average.
-    """
-    cores = available_cores()
-    first = _cpu_times()
-    if first is not None:
-        time.sleep(window)
-        second = _cpu_times()
-        if second is not None and second[1] > first[1]:
-            idle = (second[0] - first[0]) / (second[1] - first[1])
-            return max(1, min(cores, round(idle * (os.cpu_count() or cores))))
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):
-        load = 0.0
-    return max(1, cores - round(load))
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                key, _, value = line.partition(":")
+                if key.strip() == "model name":
+                    return value.strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
 
 
 def machine_info() -> dict[str, Any]:
@@ -158,43 +72,25 @@ def machine_info() -> dict[str, Any]:
     Returns
     -------
     dict
-        ``cpu`` (model name from ``/proc/cpuinfo``), ``logical_cpus``, ``physical_cores``
-        (distinct (physical id, core id) pairs; None where unknown), ``usable_cpus``
-        (this process's affinity), ``mhz``, ``platform``, ``python``, ``numpy``,
-        ``load_average`` (1 minute; other work on the machine makes the figures noisy).
+        ``cpu`` (model name), ``logical_cpus``, ``physical_cores`` (None where unknown),
+        ``usable_cpus`` (this process's affinity), ``mhz`` (current clock, None where
+        unknown), ``platform``, ``python``, ``numpy``, ``load_average`` (1 minute; other
+        work on the machine makes the figures noisy; None where unknown).
     """
-    cpu, mhz = platform.processor() or "unknown", None
     try:
-        load: float | None = os.getloadavg()[0]
+        freq = psutil.cpu_freq()
+    except (NotImplementedError, OSError):
+        freq = None
+    try:
+        load: float | None = psutil.getloadavg()[0]
     except (AttributeError, OSError):
         load = None
-    cores: set[tuple[str, str]] = set()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            phys = core = ""
-            for line in fh:
-                key, _, value = line.partition(":")
-                key, value = key.strip(), value.strip()
-                if key == "model name":
-                    cpu = value
-                elif key == "cpu MHz" and mhz is None:
-                    mhz = float(value)
-                elif key == "physical id":
-                    phys = value
-                elif key == "core id":
-                    core = value
-                elif not key and core:
-                    cores.add((phys, core))
-                    core = ""
-            if core:
-                cores.add((phys, core))
-    except OSError:
-        pass
     return {
-        "cpu": cpu, "logical_cpus": os.cpu_count(), "physical_cores": len(cores) or None,
-        "usable_cpus": available_cores(), "mhz": mhz, "platform": platform.platform(),
-        "python": platform.python_version(), "numpy": np.__version__,
-        "load_average": load,
+        "cpu": _cpu_model(), "logical_cpus": psutil.cpu_count(),
+        "physical_cores": psutil.cpu_count(logical=False), "usable_cpus": available_cores(),
+        "mhz": freq.current if freq is not None and freq.current else None,
+        "platform": platform.platform(), "python": platform.python_version(),
+        "numpy": np.__version__, "load_average": load,
     }
 
 
@@ -208,169 +104,6 @@ def format_machine(info: dict[str, Any] | None = None) -> str:
     return (f"{m['cpu']}{mhz}; {cores}{m['logical_cpus']} logical CPUs "
             f"({m['usable_cpus']} usable); {m['platform']}; Python {m['python']}, "
             f"NumPy {m['numpy']}{load}")
-
-
-def bed_scene(dim: int, lateral: float | None = None) -> Scene:
-    """The paper's scene of a benchmark bed (example 5.3 in 3D, 5.1 in 2D).
-
-    Parameters
-    ----------
-    dim : int
-        2 or 3.
-    lateral : float, m, optional
-        Side of the (square, in 3D) floor; the example's 1 m by default.
-    """
-    data = EXAMPLE_5_3 if dim == 3 else EXAMPLE_5_1
-    scene = Scene.from_dict(data)
-    if lateral is None:
-        return scene
-    changes: dict[str, Any] = {"domain.length": float(lateral)}
-    if dim == 3:
-        changes["domain.width"] = float(lateral)
-    return scene.replace(**changes)
-
-
-def lattice_gas(lateral: Sequence[float], n: int, radius: float,
-                rng: np.random.Generator, spacing: float = LATTICE_SPACING) -> np.ndarray:
-    """n non-overlapping centres on a jittered lattice, filled from the floor up.
-
-    Parameters
-    ----------
-    lateral : (dim - 1,) sequence of float, m
-        Floor extents (L,) in 2D, (L, B) in 3D; walls at 0 and at each extent.
-    n : int
-        Number of particles.
-    radius : float, m
-    rng : numpy.random.Generator
-        Draws the jitter and which sites of the top layer are filled.
-    spacing : float
-        Lattice spacing in radii (> 2); the lateral spacing is stretched to fit the walls.
-
-    Returns
-    -------
-    (n, dim) float64, m
-        Every particle lies inside the walls, above the floor, and touches no other.
-    """
-    lat = np.asarray(lateral, dtype=np.float64)
-    dim = lat.size + 1
-    counts = np.maximum(1, np.floor((lat - 2.0 * radius) / (spacing * radius)).astype(int) + 1)
-    steps = np.where(counts > 1, (lat - 2.0 * radius) / np.maximum(counts - 1, 1), np.inf)
-    gap = min(float(steps.min()), spacing * radius) - 2.0 * radius
-    jitter = 0.49 * gap              # |x_i - x_j| >= spacing - 2 jitter > 2 r
-    per_layer = int(np.prod(counts))
-    layers = -(-n // per_layer)
-    axes = [radius + np.arange(c) * (s if np.isfinite(s) else 0.0)
-            for c, s in zip(counts, steps, strict=True)]
-    axes.append(radius + jitter + np.arange(layers) * spacing * radius)
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
-    grid = grid[np.argsort(grid[:, -1], kind="stable")]
-    full = (layers - 1) * per_layer
-    top = full + rng.choice(per_layer, size=n - full, replace=False)
-    pos = np.concatenate([grid[:full], grid[np.sort(top)]])
-    pos += rng.uniform(-jitter, jitter, size=pos.shape)
-    pos[:, :-1] = np.clip(pos[:, :-1], radius, lat - radius)
-    pos[:, -1] = np.maximum(pos[:, -1], radius)
-    return pos
-
-
-def _zero_spins(n: int, dim: int) -> np.ndarray:
-    return np.zeros(n) if dim == 2 else np.zeros((n, 3))
-
-
-def settle_bed(positions: np.ndarray, radii: np.ndarray, scene: Scene, *,
-               fall_time: float = 0.4, rest_time: float = 0.4, dt_factor: float = 2.0,
-               threads: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Let particles fall into a dense bed and come to rest (not the paper's Algorithm 1).
-
-    Two stages of :func:`pypack.simulate`, both with rotations on and damping ratio
-    max(xi, 0.5): ``fall_time`` under ten times the scene's gravity, then ``rest_time``
-    under the scene's gravity with ten times its drag (at least 0.05 N s/m), in which
-    the surface spheres roll into pockets and stop. The set-up step is up to
-    ``dt_factor`` times the scene's, but at most a quarter of the Hertz collision time
-    (SPEC eq. 23) at the free-fall speed from the top of the start, and never below the
-    scene's own step: about 2e-4 s for the 3D bed of example 5.3, 1e-4 s (the scene's) for the
-    2D bed of example 5.1. The bed is only a starting state for timing.
-
-    Parameters
-    ----------
-    positions : (N, dim) float64, m
-        Non-overlapping start (e.g. :func:`lattice_gas`), at rest.
-    radii : (N,) float64, m
-    scene : Scene
-        Material, forces and domain of the bed.
-    fall_time, rest_time : float, s
-    dt_factor : float
-        Set-up time step in units of the scene's.
-    threads : int, optional
-        OpenMP threads of the set-up runs (:func:`idle_cores` by default).
-
-    Returns
-    -------
-    positions, velocities, spins
-        (N, dim), (N, dim) and (N,) in 2D or (N, 3) in 3D, the state at the end.
-    """
-    threads = idle_cores() if threads is None else threads
-    dim = positions.shape[1]
-    g_fall = 10.0 * scene.forces.gravity
-    v_fall = math.sqrt(2.0 * g_fall * float(np.max(positions[:, -1])))
-    dt = time_step(scene)
-    dt = max(dt, min(dt_factor * dt, 0.25 * scene_collision_time(scene, v_fall)))
-    fall = scene.replace(**{"material.damping": max(scene.material.damping, 0.5),
-                            "dynamics.rotations": True, "dynamics.dt": dt,
-                            "forces.gravity": g_fall})
-    rest = fall.replace(**{"forces.gravity": scene.forces.gravity,
-                           "forces.drag": max(10.0 * scene.forces.drag, 0.05)})
-    x = positions
-    v = np.zeros_like(x)
-    w = _zero_spins(len(x), dim)
-    for stage, duration in ((fall, fall_time), (rest, rest_time)):
-        state = simulate(x, v, radii, stage, duration, spins=w, threads=threads)
-        x, v, w = state.positions, state.velocities, state.spins
-    return x, v, w
-
-
-def build_bed(dim: int = 3, lateral: float = 1.0, n: int | None = None, seed: int = 2016,
-              threads: int | None = None) -> Bed:
-    """A settled dense bed of the paper's example 5.3 (3D) or 5.1 (2D).
-
-    Parameters
-    ----------
-    dim : int
-        3 (spheres r = 0.02 m) or 2 (discs r = 0.01 m).
-    lateral : float, m
-        Side of the floor (1 m in the examples).
-    n : int, optional
-        Particles; by default the examples' areal density, 8 000 per m^2 in 3D
-        (about 0.45 m deep) and 1 320 per m in 2D (about 0.48 m deep).
-    seed : int
-        Seed of the lattice jitter: the same seed gives the same bed on the same build.
-    threads : int, optional
-        OpenMP threads of the set-up (:func:`idle_cores` by default).
-
-    Returns
-    -------
-    Bed
-    """
-    scene = bed_scene(dim, lateral)
-    radius = scene.particles.radius
-    if n is None:
-        n = round(AREAL_COUNT_3D * lateral**2 if dim == 3 else LINEAR_COUNT_2D * lateral)
-    rng = np.random.default_rng(seed)
-    start = lattice_gas(scene.domain.lateral, n, radius, rng)
-    radii = np.full(n, radius)
-    x, v, w = settle_bed(start, radii, scene, threads=threads)
-    kind = "spheres" if dim == 3 else "discs"
-    return Bed(f"{dim}D {n} {kind}", scene, x, v, w, radii)
-
-
-def contacts_per_particle(bed: Bed) -> float:
-    """Mean number of particle-particle contacts (overlap > 0) per particle of the bed."""
-    pairs = neighbour_pairs(bed.positions, bed.radii)
-    if len(pairs) == 0:
-        return 0.0
-    i, j = pairs[:, 0], pairs[:, 1]
-    dist = np.linalg.norm(bed.positions[j] - bed.positions[i], axis=1)
-    return 2.0 * float(np.count_nonzero(dist < bed.radii[i] + bed.radii[j])) / bed.n
 
 
 def time_run(bed: Bed, scene: Scene, steps: int, threads: int = 1) -> dict[str, Any]:
@@ -492,7 +225,8 @@ def run_bench(quick: bool = False, repeats: int = 3, progress: bool = False) -> 
         say(f"building a 3D bed of {n} spheres ...")
         scaling.append(build_bed(3, lateral=math.sqrt(n / AREAL_COUNT_3D), n=n))
         say(f"  {time.perf_counter() - t0:.1f} s")
-    contacts = {id(b): contacts_per_particle(b) for b in (bed3, bed2, *scaling)}
+    contacts = {id(b): contacts_per_particle(b.positions, b.radii)
+                for b in (bed3, bed2, *scaling)}
 
     s3, s2 = bed3.scene, bed2.scene
     r3 = bed3.scene.particles.radius

@@ -12,7 +12,7 @@ from __future__ import annotations
 import base64
 import io
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
@@ -22,7 +22,8 @@ import numpy as np
 from ._version import __version__
 from .errors import ParameterError
 
-__all__ = ["FORMATS", "SUFFIXES", "export", "to_csv", "to_lammps", "to_vtk"]
+__all__ = ["FORMATS", "SUFFIXES", "export", "to_csv", "to_lammps", "to_vtk",
+           "write_lammps_data"]
 
 #: Usual file suffix of each format.
 SUFFIXES = {"lammps": ".data", "vtk": ".vtp", "csv": ".csv"}
@@ -73,8 +74,94 @@ def _description(pack: Any) -> str:
     return f"pypack {__version__} pack: {dim}D, {len(pack.radii)} {kind}, phi = {pack.phi:.6g}"
 
 
+def write_lammps_data(path: PathLike, positions: Any, radii: Any, lateral: Sequence[float], *,
+                      density: Any, velocities: Any = None, spins: Any = None,
+                      height: float = 0.0, title: str = "") -> Path:
+    """Write particles given as plain arrays as a LAMMPS data file (``atom_style sphere``).
+
+    The one LAMMPS writer of pypack (:func:`to_lammps` writes a Pack with it). ``Atoms #
+    sphere`` lines are ``id type diameter density x y z`` (one atom type; SI units, for
+    ``units si``), so LAMMPS's mass is ``4/3 pi r^3 density``: pass the density of a
+    given mass m as ``m / (4/3 pi r^3)``. The box is x in [0, L], y in [0, B] (3D) and
+    the vertical from the floor 0 to the top of the highest particle, or ``height`` if
+    higher; 2D particles (x horizontal, y vertical) get z = 0 in a thin z box
+    ``[-r_max, r_max]``. With ``velocities``, the ``Velocities`` section follows
+    (``id vx vy vz wx wy wz``, m/s and rad/s; in 2D the spin is wz).
+
+    Parameters
+    ----------
+    path : output file
+    positions : (N, 2) or (N, 3) float64, m
+    radii : (N,) float64, m
+    lateral : (dim - 1,) floats, m
+        Floor extents (L,) in 2D, (L, B) in 3D (``Domain.lateral``).
+    density : float or (N,) float64, kg/m^3
+    velocities : (N, dim) float64, m/s, optional
+    spins : (N,) float64 in 2D, (N, 3) in 3D, rad/s, optional
+        Written only with ``velocities``; zero if not given.
+    height : float, m
+        Lowest top of the box (e.g. the domain's H_d).
+    title : str
+        The file's first line; a generic description if empty.
+
+    Returns
+    -------
+    Path of the written file
+
+    Raises
+    ------
+    ParameterError
+        If the shapes do not agree (or ``spins`` is given without ``velocities``).
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64).reshape(-1)
+    lat = [float(v) for v in lateral]
+    n = r.size
+    if pos.ndim != 2 or pos.shape != (n, len(lat) + 1) or pos.shape[1] not in (2, 3):
+        raise ParameterError(f"positions must be (N, {len(lat) + 1}) with N = {n} radii and "
+                             f"{len(lat)} lateral extents, got shape {pos.shape}")
+    dim = pos.shape[1]
+    rho = np.broadcast_to(np.asarray(density, dtype=np.float64), (n,)) if n else np.zeros(0)
+    if spins is not None and velocities is None:
+        raise ParameterError("spins are written only with velocities")
+    xyz = pos if dim == 3 else np.column_stack([pos, np.zeros(n)])
+    top = max(float(height), float(np.max(pos[:, -1] + r)) if n else 0.0)
+    if dim == 2:
+        rmax = float(r.max()) if n else (float(height) or 1.0)
+        bounds = [(0.0, lat[0]), (0.0, top), (-rmax, rmax)]
+    else:
+        bounds = [(0.0, lat[0]), (0.0, lat[1]), (0.0, top)]
+    ids = np.arange(1, n + 1)
+    lines = [title or f"LAMMPS data file: {n} particles, {dim}D (atom_style sphere, units si)",
+             "", f"{n} atoms", "1 atom types", ""]
+    for (lo, hi), ax in zip(bounds, "xyz", strict=True):
+        lines.append(f"{lo!r} {hi!r} {ax}lo {ax}hi")
+    lines += ["", "Atoms # sphere", ""]
+    text = "\n".join(lines) + "\n"
+    text += _rows([ids, np.ones(n, dtype=np.int64), 2.0 * r, rho, *xyz.T],
+                  ["%d", "%d"] + ["%.17g"] * 5)
+    if velocities is not None:
+        v = np.asarray(velocities, dtype=np.float64)
+        if v.shape != (n, dim):
+            raise ParameterError(f"velocities must be ({n}, {dim}), got shape {v.shape}")
+        if dim == 2:
+            v = np.column_stack([v, np.zeros(n)])
+        w = np.zeros((n, 3))
+        if spins is not None:
+            s = np.asarray(spins, dtype=np.float64)
+            want = (n,) if dim == 2 else (n, 3)
+            if s.size != n * (1 if dim == 2 else 3):
+                raise ParameterError(f"spins must be {want}, got shape {s.shape}")
+            if dim == 2:
+                w[:, 2] = s.reshape(n)
+            else:
+                w[:] = s.reshape(n, 3)
+        text += "\nVelocities\n\n" + _rows([ids, *v.T, *w.T], ["%d"] + ["%.17g"] * 6)
+    return _write_text(path, text)
+
+
 def to_lammps(pack: Any, path: PathLike, *, velocities: bool = False) -> Path:
-    """Write a LAMMPS data file for ``atom_style sphere`` (``units si``).
+    """Write a pack as a LAMMPS data file for ``atom_style sphere`` (``units si``).
 
     ``Atoms # sphere`` lines are ``id type diameter density x y z`` (one atom type;
     diameter m, density kg/m^3 = ``particles.density``, so LAMMPS's mass
@@ -82,7 +169,8 @@ def to_lammps(pack: Any, path: PathLike, *, velocities: bool = False) -> Path:
     x in [0, L], y in [0, B] (3D), and the vertical from the floor 0 to the top of the
     highest particle (or H_d if higher). A 2D pack has y vertical and z = 0, in a thin
     z box ``[-r_max, r_max]``. ``velocities=True`` adds the ``Velocities`` section
-    (``id vx vy vz wx wy wz``, m/s and rad/s; in 2D the spin is wz).
+    (``id vx vy vz wx wy wz``, m/s and rad/s; in 2D the spin is wz). The writer is
+    :func:`write_lammps_data`, for particles given as plain arrays.
 
     Load it with::
 
@@ -109,41 +197,15 @@ def to_lammps(pack: Any, path: PathLike, *, velocities: bool = False) -> Path:
     """
     pack = _load(pack)
     dom = pack.scene.domain
-    dim = dom.dimension
-    pos = _xyz(pack)
-    r = np.asarray(pack.radii, dtype=np.float64)
-    n = r.size
-    top = max(float(dom.height), float(np.max(pos[:, dim - 1] + r)) if n else 0.0)
-    if dim == 2:
-        rmax = float(r.max()) if n else float(dom.height)
-        bounds = [(0.0, dom.length), (0.0, top), (-rmax, rmax)]
-    else:
-        bounds = [(0.0, dom.length), (0.0, float(dom.width)), (0.0, top)]
-    ids = np.arange(1, n + 1)
-    rho = np.full(n, float(pack.scene.particles.density))
-    lines = [f"LAMMPS data file: {_description(pack)} (atom_style sphere, units si)", "",
-             f"{n} atoms", "1 atom types", ""]
-    for (lo, hi), ax in zip(bounds, "xyz", strict=True):
-        lines.append(f"{lo!r} {hi!r} {ax}lo {ax}hi")
-    lines += ["", "Atoms # sphere", ""]
-    text = "\n".join(lines) + "\n"
-    text += _rows([ids, np.ones(n, dtype=np.int64), 2.0 * r, rho, pos[:, 0], pos[:, 1], pos[:, 2]],
-                  ["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%.17g"])
+    n = len(pack.radii)
+    vel = spins = None
     if velocities:
-        v = np.asarray(pack.velocities, dtype=np.float64).reshape(n, dim)
-        if dim == 2:
-            v = np.column_stack([v, np.zeros(n)])
-        w = np.zeros((n, 3))
-        if pack.spins is not None:
-            s = np.asarray(pack.spins, dtype=np.float64)
-            if dim == 2:
-                w[:, 2] = s.reshape(n)
-            else:
-                w[:] = s.reshape(n, 3)
-        text += "\nVelocities\n\n" + _rows(
-            [ids, v[:, 0], v[:, 1], v[:, 2], w[:, 0], w[:, 1], w[:, 2]],
-            ["%d"] + ["%.17g"] * 6)
-    return _write_text(path, text)
+        vel = np.asarray(pack.velocities, dtype=np.float64).reshape(n, dom.dimension)
+        spins = pack.spins
+    return write_lammps_data(
+        path, pack.positions, pack.radii, dom.lateral, density=pack.scene.particles.density,
+        velocities=vel, spins=spins, height=float(dom.height),
+        title=f"LAMMPS data file: {_description(pack)} (atom_style sphere, units si)")
 
 
 def _data_array(name: str, values: np.ndarray, vtk_type: str, binary: bool,

@@ -1,31 +1,76 @@
-"""Reference data of the paper (SPEC section 5): which scene is which example, and the
-per-pack densities of its Tables 1-4 (``data/paper_tables.csv``)."""
+"""Reference data of the paper (section 5 of the paper, ``docs/model.md`` §5): the scenes of
+its four examples and the per-pack densities of its Tables 1-4.
+
+The scenes are written down once, in ``data/scenes/example_5_1.toml`` ...
+``example_5_4.toml`` of the installed package: :func:`example_scene` reads them, and the
+user-facing ``workflows/paper/example_5_*.toml`` are links to them. The tables are
+``data/paper_tables.csv``.
+"""
 
 from __future__ import annotations
 
 import csv
+import math
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from .errors import ParameterError
 from .scene import Scene
 
 #: Bounds worth printing beside results.
 BOUNDS = {"2D hexagonal": 0.9069, "3D fcc/hcp": 0.7405, "3D random close packing": 0.64}
 
-_EXAMPLES = {
-    # example: (dimension, distribution, radius or mean, std, min, max, phi0)
-    "5.1": (2, "congruent", 0.01, None, None, None, 0.40),
-    "5.2": (2, "gaussian", 0.01, 0.001, 0.007, 0.013, 0.40),
-    "5.3": (3, "congruent", 0.02, None, None, None, 0.25),
-    "5.4": (3, "gaussian", 0.02, 0.002, 0.014, 0.026, 0.25),
-}
+#: The paper's examples, in order.
+EXAMPLES = ("5.1", "5.2", "5.3", "5.4")
+
+_DATA = Path(__file__).parent / "data"
+
+
+def example_path(name: str) -> Path:
+    """The scene file of the paper's example ``name`` ("5.1" ... "5.4") in the package.
+
+    Raises
+    ------
+    ParameterError
+        If ``name`` is not one of :data:`EXAMPLES`.
+    """
+    if name not in EXAMPLES:
+        raise ParameterError(f"paper example must be one of {', '.join(EXAMPLES)}, got {name!r}")
+    return _DATA / "scenes" / f"example_{name.replace('.', '_')}.toml"
+
+
+@cache
+def example_scene(name: str) -> Scene:
+    """The scene of the paper's example ``name`` ("5.1" ... "5.4"), rotations on.
+
+    Parameters
+    ----------
+    name : str
+        "5.1" (2D congruent discs), "5.2" (2D Gaussian discs), "5.3" (3D congruent
+        spheres) or "5.4" (3D Gaussian spheres).
+
+    Returns
+    -------
+    Scene
+        The paper's domain, radius law, layers, material, forces and time step, with the
+        surface stop rule, 1 s of settling per layer and rotations on.
+
+    Raises
+    ------
+    ParameterError
+        If ``name`` is not one of :data:`EXAMPLES`.
+    """
+    return Scene.from_toml(example_path(name))
 
 
 @dataclass(frozen=True)
 class PaperCell:
+    """The paper's per-pack densities of one example with rotations on or off."""
+
     example: str
     rotations: bool
     phi: np.ndarray          #: per-pack values of the paper's table
@@ -42,39 +87,61 @@ class PaperCell:
 @cache
 def _table() -> dict[tuple[str, bool], np.ndarray]:
     rows: dict[tuple[str, bool], list[float]] = {}
-    with open(Path(__file__).parent / "data" / "paper_tables.csv", newline="") as fh:
+    with open(_DATA / "paper_tables.csv", newline="") as fh:
         for row in csv.DictReader(fh):
             rows.setdefault((row["example"], row["rotations"] == "on"), []).append(
                 float(row["phi"]))
     return {k: np.array(v) for k, v in rows.items()}
 
 
-def _close(a: float, b: float) -> bool:
-    return abs(a - b) <= 1e-9 * max(abs(a), abs(b), 1.0)
+def _paper_data(scene: Scene) -> dict[str, Any]:
+    """The values of the scene that the paper fixes for an example.
+
+    Domain, radius law, layer thickness and density, material, gravity, drag, whether a
+    near-field force acts, and the time step; not the stop rule, the settling time or
+    the rotation switch (which the studies vary), nor numerical settings the paper does
+    not give (neighbour skin, wall material, ...).
+    """
+    d, p, m, f, lay = scene.domain, scene.particles, scene.material, scene.forces, scene.layers
+    data: dict[str, Any] = {
+        "domain.dimension": d.dimension, "domain.length": d.length, "domain.height": d.height,
+        "particles.distribution": p.distribution, "particles.density": p.density,
+        "layers.thickness": lay.thickness, "layers.density": lay.density,
+        "material.young": m.young, "material.poisson": m.poisson,
+        "material.damping": m.damping, "material.friction": m.friction,
+        "forces.gravity": f.gravity, "forces.drag": f.drag,
+        "forces.nearfield": f.nearfield.active, "dynamics.dt": scene.dynamics.dt,
+    }
+    if d.dimension == 3:
+        data["domain.width"] = d.width
+    if p.distribution == "congruent":
+        data["particles.radius"] = p.radius
+    else:
+        data.update({"particles.mean": p.mean, "particles.std": p.std,
+                     "particles.min": p.min, "particles.max": p.max})
+    return data
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal values; floats to a relative 1e-9 (bool and str exactly)."""
+    if isinstance(a, bool) or isinstance(b, bool) or isinstance(a, str) or isinstance(b, str):
+        return a == b
+    if isinstance(a, int | float) and isinstance(b, int | float):
+        return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9)
+    return a == b
 
 
 def match_example(scene: Scene) -> str | None:
     """The paper example (e.g. "5.1") whose data the scene has, else None.
 
-    Matches the domain, radius law, layer data, material, forces and dt of SPEC section 5;
-    the stop rule, settling time and rotations are free.
+    The scene is compared with each :func:`example_scene` on the domain, radius law,
+    layer data, material, forces and dt (section 5 of the paper); the stop rule, settling
+    time and rotations are free.
     """
-    d, p, m, f, lay = scene.domain, scene.particles, scene.material, scene.forces, scene.layers
-    common = (_close(d.length, 1.0) and _close(d.height, 0.5)
-              and (d.dimension == 2 or _close(float(d.width), 1.0))
-              and _close(lay.thickness, 0.1) and _close(m.young, 1e8)
-              and _close(m.poisson, 0.25) and _close(m.damping, 0.1) and _close(m.friction, 0.2)
-              and _close(f.gravity, 2.0) and _close(f.drag, 0.005) and not f.nearfield.active
-              and _close(p.density, 1000.0) and scene.dynamics.dt == 1e-4)
-    if not common:
-        return None
-    for name, (dim, law, r, std, lo, hi, phi0) in _EXAMPLES.items():
-        if d.dimension != dim or p.distribution != law or not _close(lay.density, phi0):
-            continue
-        if law == "congruent" and _close(p.radius, r):
-            return name
-        if law == "gaussian" and all(_close(a, b) for a, b in
-                                     ((p.mean, r), (p.std, std), (p.min, lo), (p.max, hi))):
+    mine = _paper_data(scene)
+    for name in EXAMPLES:
+        ref = _paper_data(example_scene(name))
+        if ref.keys() == mine.keys() and all(_same(mine[k], v) for k, v in ref.items()):
             return name
     return None
 

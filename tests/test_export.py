@@ -101,6 +101,71 @@ def test_lammps_velocities_section(pack: pypack.Pack, tmp_path: Path) -> None:
     np.testing.assert_array_equal(spins, pack.spins)
 
 
+def test_to_lammps_is_the_array_writer_on_the_pack(pack: pypack.Pack, tmp_path: Path) -> None:
+    """to_lammps writes through write_lammps_data: the same file from the pack's arrays."""
+    dom = pack.scene.domain
+    for vel in (False, True):
+        a = export.to_lammps(pack, tmp_path / "a.data", velocities=vel).read_text()
+        b = export.write_lammps_data(
+            tmp_path / "b.data", pack.positions, pack.radii, dom.lateral,
+            density=pack.scene.particles.density,
+            velocities=pack.velocities if vel else None, spins=pack.spins if vel else None,
+            height=dom.height, title=a.splitlines()[0]).read_text()
+        assert a == b
+
+
+def test_lammps_array_writer_3d(tmp_path: Path) -> None:
+    """Plain arrays: per-atom density, velocities and spins, the box from the particles."""
+    rng = np.random.default_rng(1)
+    n = 5
+    pos = rng.uniform(0.1, 0.9, size=(n, 3))
+    r = rng.uniform(0.01, 0.03, size=n)
+    rho = rng.uniform(900.0, 1100.0, size=n)
+    v, w = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    d = parse_lammps(export.write_lammps_data(tmp_path / "x.data", pos, r, (1.0, 2.0),
+                                              density=rho, velocities=v, spins=w,
+                                              title="five spheres"))
+    assert d["comment"] == "five spheres" and d["atoms"] == n
+    atoms, vel = d["Atoms"], d["Velocities"]
+    assert isinstance(atoms, np.ndarray) and isinstance(vel, np.ndarray)
+    np.testing.assert_array_equal(atoms[:, 2], 2 * r)
+    np.testing.assert_array_equal(atoms[:, 3], rho)
+    np.testing.assert_array_equal(atoms[:, 4:7], pos)
+    np.testing.assert_array_equal(vel[:, 1:4], v)
+    np.testing.assert_array_equal(vel[:, 4:7], w)
+    assert d["box"] == {"x": (0.0, 1.0), "y": (0.0, 2.0), "z": (0.0, float(np.max(pos[:, 2] + r)))}
+    higher = parse_lammps(export.write_lammps_data(tmp_path / "y.data", pos, r, (1.0, 2.0),
+                                                   density=1000.0, height=3.0))
+    assert higher["box"]["z"] == (0.0, 3.0) and "Velocities" not in higher  # type: ignore[index]
+
+
+def test_lammps_array_writer_2d_and_bad_shapes(tmp_path: Path) -> None:
+    """2D: z = 0 in a thin z box, the spin as wz, zero spins if none; shapes are checked."""
+    pos = np.array([[0.1, 0.2], [0.3, 0.4]])
+    r = np.array([0.01, 0.02])
+    v = np.array([[1.0, 2.0], [3.0, 4.0]])
+    d = parse_lammps(export.write_lammps_data(tmp_path / "a.data", pos, r, (1.0,),
+                                              density=1000.0, velocities=v,
+                                              spins=np.array([5.0, 6.0])))
+    atoms, vel = d["Atoms"], d["Velocities"]
+    assert isinstance(atoms, np.ndarray) and isinstance(vel, np.ndarray)
+    np.testing.assert_array_equal(atoms[:, 6], 0.0)
+    np.testing.assert_array_equal(vel[:, 1:4], [[1.0, 2.0, 0.0], [3.0, 4.0, 0.0]])
+    np.testing.assert_array_equal(vel[:, 4:7], [[0.0, 0.0, 5.0], [0.0, 0.0, 6.0]])
+    assert d["box"]["z"] == (-0.02, 0.02)  # type: ignore[index]
+    d = parse_lammps(export.write_lammps_data(tmp_path / "b.data", pos, r, (1.0,),
+                                              density=1000.0, velocities=v))
+    np.testing.assert_array_equal(d["Velocities"][:, 4:7], 0.0)  # type: ignore[index]
+    bad = [({"lateral": (1.0, 1.0)}, "positions must be"),
+           ({"velocities": np.zeros((2, 3))}, "velocities must be"),
+           ({"velocities": v, "spins": np.zeros((2, 3))}, "spins must be"),
+           ({"spins": np.zeros(2)}, "only with velocities")]
+    for change, match in bad:
+        kwargs = {"lateral": (1.0,), "density": 1000.0, **change}
+        with pytest.raises(pypack.ParameterError, match=match):
+            export.write_lammps_data(tmp_path / "c.data", pos, r, **kwargs)
+
+
 def lammps_command() -> tuple[list[str], dict[str, str]] | None:
     """The LAMMPS executable of this environment (pip's ``lammps`` wheel), or None."""
     lmp = Path(sys.executable).parent / "lmp"

@@ -1,8 +1,9 @@
 """Side-by-side throughput of pypack and LAMMPS's GRANULAR package on one core.
 
 Builds the settled 3D bed of example 5.3 (about 8 000 spheres, r = 0.02 m, 1 m x 1 m,
-:func:`pypack.bench.build_bed`), writes it as a LAMMPS data file, then times the same
-number of steps from the same state with both codes, alternately, ``--repeats`` times:
+:func:`pypack.drivers.beds.build_bed`), writes it as a LAMMPS data file
+(:func:`pypack.export.write_lammps_data`), then times the same number of steps from the
+same state with both codes, alternately, ``--repeats`` times:
 
 - pypack: :func:`pypack.simulate` with threads = 1, rotations on, friction, drag;
 - LAMMPS: ``pair_style granular`` + ``fix wall/gran granular`` (floor and four side
@@ -15,10 +16,10 @@ Two LAMMPS contact laws are run (see README.md in this folder for the mapping):
   tangential linear_nohistory 1.0 mu``; its damping eta_n0 m* sqrt(R* delta) grows as
   delta^(1/2), ours as delta^(1/4), so eta_n0 is chosen to give our damping at the mean
   overlap of the bed (separately for pairs and walls);
-- ``tsuji`` (the exact match of SPEC section 2): ``damping coeff_restitution`` with the
-  restitution coefficient whose damping prefactor is ours, 2 xi sqrt(3/2), and
-  ``linear_nohistory`` with a tangential damping multiplier so large that the friction
-  is mu F_n whenever the contact slides, as ours.
+- ``tsuji`` (the exact match of pypack's contact law, ``docs/model.md`` §2): ``damping
+  coeff_restitution`` with the restitution coefficient whose damping prefactor is ours,
+  2 xi sqrt(3/2), and ``linear_nohistory`` with a tangential damping multiplier so large
+  that the friction is mu F_n whenever the contact slides, as ours.
 
 Not part of CI. Needs ``pip install lammps==2025.7.22.4.0 mpich`` in the environment.
 
@@ -44,7 +45,10 @@ from typing import Any
 import numpy as np
 
 import pypack
-from pypack.bench import Bed, build_bed, contacts_per_particle, format_machine, lattice_gas
+from pypack.analysis.contacts import contacts_per_particle, touching_pairs
+from pypack.bench import format_machine
+from pypack.drivers.beds import Bed, build_bed, lattice_gas
+from pypack.export import write_lammps_data
 from pypack.physics import effective_modulus, masses
 
 #: Multiplier of the tangential damping in the ``tsuji`` law: friction mu F_n for any
@@ -71,8 +75,8 @@ def lammps_executable() -> tuple[Path, dict[str, str]]:
 
 def mean_overlaps(bed: Bed) -> tuple[float, float]:
     """Mean overlap (m) of the bed's particle-particle and particle-wall contacts."""
-    pairs = pypack.neighbour_pairs(bed.positions, bed.radii)
     x, r = bed.positions, bed.radii
+    pairs = touching_pairs(x, r)
     d = np.linalg.norm(x[pairs[:, 1]] - x[pairs[:, 0]], axis=1)
     ov = r[pairs[:, 0]] + r[pairs[:, 1]] - d
     pair = float(ov[ov > 0].mean())
@@ -123,26 +127,6 @@ def contact_laws(bed: Bed) -> dict[str, dict[str, str]]:
                      f"{2 * xi * math.sqrt(1.5):.4f}, our law exactly; x_gamma,t = {x_t:g}",
         },
     }
-
-
-def write_data(path: Path, bed: Bed, top: float) -> None:
-    """The bed as a LAMMPS data file, atom_style sphere (id type diameter density x y z)."""
-    lateral = bed.scene.domain.lateral
-    rho = bed.scene.particles.density
-    def g(value: float) -> str:
-        return f"{float(value):.17g}"
-
-    lines = ["pypack settled bed (example 5.3)", "", f"{bed.n} atoms", "1 atom types", "",
-             f"0 {g(lateral[0])} xlo xhi", f"0 {g(lateral[1])} ylo yhi", f"0 {g(top)} zlo zhi",
-             "", "Atoms # sphere", ""]
-    for i in range(bed.n):
-        x, y, z = bed.positions[i]
-        lines.append(f"{i + 1} 1 {g(2 * bed.radii[i])} {g(rho)} {g(x)} {g(y)} {g(z)}")
-    lines += ["", "Velocities", ""]
-    for i in range(bed.n):
-        vel = " ".join(g(c) for c in (*bed.velocities[i], *bed.spins[i]))
-        lines.append(f"{i + 1} {vel}")
-    path.write_text("\n".join(lines) + "\n")
 
 
 def write_input(path: Path, data: Path, law: dict[str, str], bed: Bed, steps: int,
@@ -260,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
                             np.random.default_rng(args.seed))
         bed = Bed(f"{bed.n} spheres falling from a lattice", bed.scene, start,
                   np.zeros_like(start), np.zeros_like(start), bed.radii)
-    contacts = contacts_per_particle(bed)
+    contacts = contacts_per_particle(bed.positions, bed.radii)
     print(f"  {bed.label} in {time.perf_counter() - t0:.1f} s, {contacts:.2f} contacts "
           "per sphere", file=sys.stderr)
     names = [s for s in args.laws.split(",") if s]
@@ -268,7 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     work.mkdir(parents=True, exist_ok=True)
     data = work / "bed.data"
     top = float(np.max(bed.positions[:, 2] + bed.radii)) + 0.5
-    write_data(data, bed, top)
+    write_lammps_data(data, bed.positions, bed.radii, bed.scene.domain.lateral,
+                      density=bed.scene.particles.density, velocities=bed.velocities,
+                      spins=bed.spins, height=top,
+                      title=f"pypack settled bed of example 5.3: {bed.label}")
     for name in names:
         write_input(work / f"in.{name}", data, laws[name], bed, args.steps, None)
         write_input(work / f"in.{name}.dump", data, laws[name], bed, args.steps,
@@ -303,7 +290,8 @@ def main(argv: list[str] | None = None) -> int:
           "| pypack / this | per CPU-s (M) | pypack / this, CPU |")
     print("|---|---|---|---|---|---|---|---|")
     for key, runs in results.items():
-        law = "SPEC 2 (Hertz + Wellmann-Wriggers, continuous sliding)" if key == "pypack" \
+        law = "Hertz + Wellmann-Wriggers, continuous sliding (docs/model.md §2)" \
+            if key == "pypack" \
             else laws[key]["pair"]
         speeds = ", ".join(f"{r['mps']:.2f}" for r in runs)
         print(f"| {'pypack' if key == 'pypack' else 'LAMMPS ' + key} | {law} | {med[key]:.2f} "
