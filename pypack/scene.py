@@ -2,8 +2,12 @@
 
 A scene holds everything that defines a pack, in SI units. Every key is optional except
 ``domain.dimension``, ``domain.length`` and ``domain.height``; the defaults are the
-paper's common data (SPEC section 5). Unknown keys, wrong types and out-of-range values
-raise :class:`~pypack.errors.ParameterError` naming the dotted key and the allowed range.
+paper's common data of its section 5 (docs/model.md §5). Unknown keys, wrong types and
+out-of-range values raise :class:`~pypack.errors.ParameterError` naming the dotted key and
+the allowed range.
+
+Each field carries its range, choices, type, units and a one-line ``doc`` as metadata;
+:mod:`pypack.scene_reference` turns them into the key reference docs/scene.md.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import tomli_w
 
@@ -24,10 +28,17 @@ INF = math.inf
 
 def _spec(default: Any, lo: float = -INF, hi: float = INF, *, lo_open: bool = False,
           hi_open: bool = False, choices: tuple[Any, ...] | None = None, units: str = "",
-          kind: type | tuple[type, ...] = float) -> Any:
-    """A dataclass field with its allowed range, choices, type and units as metadata."""
+          kind: type | tuple[type, ...] = float, doc: str = "", default_doc: str = "",
+          range_doc: str = "") -> Any:
+    """A dataclass field with its allowed range, choices, type and units as metadata.
+
+    ``doc`` (what the key means), ``default_doc`` (the default in words, where the value
+    alone says too little, e.g. "required") and ``range_doc`` (the allowed values in words,
+    where a cross-field check narrows them) are read only by the key reference.
+    """
     meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open,
-            "choices": choices, "units": units, "kind": kind}
+            "choices": choices, "units": units, "kind": kind, "doc": doc,
+            "default_doc": default_doc, "range_doc": range_doc}
     return field(default=default, metadata=meta)
 
 
@@ -87,6 +98,8 @@ class _Section:
     """Validation shared by every section: each field checked against its metadata."""
 
     _name = ""
+    #: Checks across keys of the section, in words (for the key reference).
+    _rules: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -129,11 +142,22 @@ class Domain(_Section):
     """
 
     _name = "domain"
-    dimension: int = _spec(None, choices=(2, 3), kind=int)
-    length: float = _spec(None, 0.0, lo_open=True, units="m")          #: L, along x
-    height: float = _spec(None, 0.0, lo_open=True, units="m")          #: H_d, desired height
-    width: float | None = _spec(None, 0.0, lo_open=True, units="m",
-                                kind=(float, type(None)))              #: B, along y (3D)
+    _rules = ("`domain.width` is required in 3D and not allowed in 2D.",)
+    dimension: int = _spec(
+        None, choices=(2, 3), kind=int, default_doc="required",
+        doc="Space dimension: 2 (discs in a rectangle, gravity along −y) or 3 (spheres in "
+            "a brick, gravity along −z).")
+    length: float = _spec(
+        None, 0.0, lo_open=True, units="m", default_doc="required",
+        doc="L, extent along x; walls at x = 0 and x = L.")
+    height: float = _spec(
+        None, 0.0, lo_open=True, units="m", default_doc="required",
+        doc="H_d, the desired pack height: layers are added until the bed height reaches "
+            "it, and φ counts the particle volume below it (eq. 22).")
+    width: float | None = _spec(
+        None, 0.0, lo_open=True, units="m", kind=(float, type(None)),
+        default_doc="required in 3D",
+        doc="B, extent along y (3D only); walls at y = 0 and y = B.")
 
     def __post_init__(self) -> None:
         for name in ("dimension", "length", "height"):
@@ -158,13 +182,27 @@ class Particles(_Section):
     """Radius law and particle density."""
 
     _name = "particles"
-    distribution: str = _spec("congruent", choices=("congruent", "gaussian"), kind=str)
-    radius: float = _spec(0.01, 0.0, lo_open=True, units="m")      #: congruent radius
-    mean: float = _spec(0.01, 0.0, lo_open=True, units="m")        #: gaussian mean r_m
-    std: float = _spec(0.001, 0.0, units="m")                      #: gaussian sigma
-    min: float = _spec(0.007, 0.0, lo_open=True, units="m")        #: truncation, lower
-    max: float = _spec(0.013, 0.0, lo_open=True, units="m")        #: truncation, upper
-    density: float = _spec(1000.0, 0.0, lo_open=True, units="kg/m^3")
+    _rules = ("With `gaussian`: `particles.min` ≤ `particles.mean` ≤ `particles.max`.",)
+    distribution: str = _spec(
+        "congruent", choices=("congruent", "gaussian"), kind=str,
+        doc="Radius law: one radius for every particle (`congruent`) or a Gaussian "
+            "truncated to [`min`, `max`] (`gaussian`).")
+    radius: float = _spec(0.01, 0.0, lo_open=True, units="m",
+                          doc="The radius of every particle (`congruent` only).")
+    mean: float = _spec(0.01, 0.0, lo_open=True, units="m",
+                        doc="r_m, mean of the Gaussian before truncation (`gaussian` only).")
+    std: float = _spec(0.001, 0.0, units="m",
+                       doc="σ_r, standard deviation of the Gaussian before truncation "
+                           "(`gaussian` only).")
+    min: float = _spec(0.007, 0.0, lo_open=True, units="m",
+                       doc="Smallest radius: lower truncation of the Gaussian "
+                           "(`gaussian` only).")
+    max: float = _spec(0.013, 0.0, lo_open=True, units="m",
+                       doc="Largest radius: upper truncation of the Gaussian "
+                           "(`gaussian` only).")
+    density: float = _spec(1000.0, 0.0, lo_open=True, units="kg/m^3",
+                           doc="ρ, mass density: mass ρ(4/3)πr³ and inertia (2/5)mr², "
+                               "also in 2D.")
 
     def _check(self) -> None:
         if self.distribution == "gaussian":
@@ -189,30 +227,49 @@ class Particles(_Section):
 
 @dataclass(frozen=True)
 class Material(_Section):
-    """Contact material (SPEC section 2). Wall values default to the particles' own."""
+    """Contact material (docs/model.md §2). Wall values default to the particles' own."""
 
     _name = "material"
-    young: float = _spec(1.0e8, 0.0, lo_open=True, units="Pa")
-    poisson: float = _spec(0.25, -1.0, 0.5, lo_open=True, hi_open=True)
-    damping: float = _spec(0.1, 0.0, 1.0)                          #: xi, damping ratio
-    friction: float = _spec(0.2, 0.0)                              #: mu_d
+    young: float = _spec(1.0e8, 0.0, lo_open=True, units="Pa",
+                         doc="E, Young's modulus of the particles (eq. 8).")
+    poisson: float = _spec(0.25, -1.0, 0.5, lo_open=True, hi_open=True,
+                           doc="ν, Poisson's ratio of the particles (eq. 8).")
+    damping: float = _spec(0.1, 0.0, 1.0,
+                           doc="ξ, damping ratio of the normal contact (Wellmann–Wriggers, "
+                               "eq. 10).")
+    friction: float = _spec(0.2, 0.0,
+                            doc="μ_d, dynamic (sliding) friction coefficient between "
+                                "particles (eq. 12); 0 turns friction off.")
     wall_young: float | None = _spec(None, 0.0, lo_open=True, units="Pa",
-                                     kind=(float, type(None)))
+                                     kind=(float, type(None)), default_doc="`material.young`",
+                                     doc="E of the walls.")
     wall_poisson: float | None = _spec(None, -1.0, 0.5, lo_open=True, hi_open=True,
-                                       kind=(float, type(None)))
-    wall_friction: float | None = _spec(None, 0.0, kind=(float, type(None)))  #: mu_d at walls
+                                       kind=(float, type(None)), default_doc="`material.poisson`",
+                                       doc="ν of the walls.")
+    wall_friction: float | None = _spec(None, 0.0, kind=(float, type(None)),
+                                        default_doc="`material.friction`",
+                                        doc="μ_d between a particle and a wall; 0 turns "
+                                            "wall friction off.")
 
 
 @dataclass(frozen=True)
 class NearField(_Section):
-    """Near-field force of SPEC eq. 5: (alpha1 d^-beta1 - alpha2 d^-beta2) along n_ij."""
+    """Near-field force of the paper's eq. 5: (alpha1 d^-beta1 - alpha2 d^-beta2) along
+    n_ij, the unit vector from i to j (docs/model.md §2)."""
 
     _name = "forces.nearfield"
-    alpha1: float = _spec(0.0, units="N m^beta1")
-    beta1: float = _spec(0.0, 0.0)
-    alpha2: float = _spec(0.0, units="N m^beta2")
-    beta2: float = _spec(0.0, 0.0)
-    cutoff: float = _spec(0.0, 0.0, units="m")                     #: on the centre distance
+    _rules = ("`forces.nearfield.cutoff` must be > 0 when `alpha1` or `alpha2` is not 0.",)
+    alpha1: float = _spec(0.0, units="N m^beta1",
+                          doc="α1 of eq. 5: the term α1 d^−β1 along n_ij, towards the other "
+                              "particle (attractive for α1 > 0); d is the centre distance.")
+    beta1: float = _spec(0.0, 0.0, doc="β1 of eq. 5, exponent of the α1 term.")
+    alpha2: float = _spec(0.0, units="N m^beta2",
+                          doc="α2 of eq. 5: the term −α2 d^−β2 along n_ij (repulsive for "
+                              "α2 > 0).")
+    beta2: float = _spec(0.0, 0.0, doc="β2 of eq. 5, exponent of the α2 term.")
+    cutoff: float = _spec(0.0, 0.0, units="m",
+                          doc="Centre distance from which on the near-field force is zero; "
+                              "without one the force would cost O(N²).")
 
     @property
     def active(self) -> bool:
@@ -230,10 +287,22 @@ class Forces(_Section):
     """Body and field forces: gravity (the jamming force), drag, near-field."""
 
     _name = "forces"
-    gravity: float = _spec(2.0, 0.0, units="m/s^2")
-    drag: float = _spec(0.005, 0.0, units="N s/m")
-    fluid_velocity: tuple[float, ...] = field(default=(0.0, 0.0, 0.0))
-    nearfield: NearField = field(default_factory=NearField)
+    _rules = ("`forces.fluid_velocity` has 2 components (x, y) in 2D, or 3 whose last is 0; "
+              "3 components (x, y, z) in 3D.",)
+    gravity: float = _spec(2.0, 0.0, units="m/s^2",
+                           doc="g, magnitude of gravity, the jamming force (along −y in 2D, "
+                               "−z in 3D).")
+    drag: float = _spec(0.005, 0.0, units="N s/m",
+                        doc="c_fluid of eq. 4: drag force −c_fluid (v − v_fluid) on every "
+                            "particle.")
+    fluid_velocity: tuple[float, ...] = field(
+        default=(0.0, 0.0, 0.0),
+        metadata={"units": "m/s", "range_doc": "a list of 2 (2D) or 3 (3D) finite numbers",
+                  "doc": "v_fluid of eq. 4."})
+    nearfield: NearField = field(
+        default_factory=NearField,
+        metadata={"range_doc": "a table", "default_doc": "no near-field force",
+                  "doc": "The near-field force of eq. 5: the table `[forces.nearfield]`."})
 
     def __post_init__(self) -> None:
         if isinstance(self.nearfield, dict):
@@ -251,32 +320,63 @@ class Forces(_Section):
 
 @dataclass(frozen=True)
 class Layers(_Section):
-    """Layer-by-layer growth (SPEC section 1)."""
+    """Layer-by-layer growth, Algorithm 1 (docs/model.md §1)."""
 
     _name = "layers"
-    thickness: float = _spec(0.1, 0.0, lo_open=True, units="m")    #: h0
-    density: float = _spec(0.4, 0.0, 1.0, lo_open=True, hi_open=True)  #: phi0 of RSA
-    stop: str = _spec("surface", choices=("surface", "max"), kind=str)
-    max_tries: int = _spec(200_000, 1, kind=int)   #: consecutive failed RSA draws allowed
-    #: False (SPEC 1): each RSA try draws a new radius, so near saturation the placed radii
-    #: lean small. True: a drawn radius is retried until placed (the exact size law), which
-    #: can saturate in a slab only a few large diameters thick.
-    keep_radius: bool = _spec(False, kind=bool)
+    thickness: float = _spec(0.1, 0.0, lo_open=True, units="m",
+                             doc="h0, thickness of the slab each new layer is placed in by "
+                                 "RSA, above the highest particle top.")
+    density: float = _spec(0.4, 0.0, 1.0, lo_open=True, hi_open=True,
+                           doc="φ0, the fraction of the slab RSA fills with particle volume "
+                               "(disc area in 2D); RSA saturates near 0.547 (2D) and 0.38 "
+                               "(3D), lower in thin slabs.")
+    stop: str = _spec("surface", choices=("surface", "max"), kind=str,
+                      doc="Bed height of the stop test: the mean of the column tops "
+                          "(`surface`) or max(z + r) (`max`).")
+    max_tries: int = _spec(200_000, 1, kind=int,
+                           doc="Consecutive failed RSA tries before `RSASaturationError`.")
+    #: False (the paper's Algorithm 1): each RSA try draws a new radius, so near
+    #: saturation the placed radii lean small. True: a drawn radius is retried until placed
+    #: (the exact size law), which can saturate in a slab only a few large diameters thick.
+    keep_radius: bool = _spec(False, kind=bool,
+                              doc="false: every RSA try draws a new radius (placed radii "
+                                  "lean small near saturation); true: a drawn radius is "
+                                  "retried until placed (the exact size law).")
 
 
 @dataclass(frozen=True)
 class Dynamics(_Section):
-    """Time integration (SPEC section 3)."""
+    """Time integration, Algorithm 2 (docs/model.md §3)."""
 
     _name = "dynamics"
-    rotations: bool = _spec(True, kind=bool)
-    dt: float | str = _spec(1.0e-4, 0.0, lo_open=True, units="s", kind=(float, str))
-    settle_time: float = _spec(1.0, 0.0, lo_open=True, units="s")  #: per layer
-    theta: float = _spec(0.0, 0.0, 1.0)
-    integrator: str = _spec("algorithm2", choices=("algorithm2", "forward-euler"), kind=str)
-    skin: float = _spec(0.2, 0.0, 10.0, lo_open=True)  #: Verlet skin, in units of r_max
-    max_overlap: float = _spec(0.1, 0.0, 1.0, lo_open=True)  #: bound on delta / r_min
-    ke_stop: float = _spec(0.0, 0.0, units="J")        #: end a stage below this KE/particle
+    _rules = ("`dynamics.dt` must not exceed `dynamics.settle_time`.",)
+    rotations: bool = _spec(True, kind=bool,
+                            doc="Integrate the spins and the friction moments (true) or keep "
+                                "ω = 0 (false).")
+    dt: float | str = _spec(1.0e-4, 0.0, lo_open=True, units="s", kind=(float, str),
+                            range_doc='(0, inf) or `"auto"`',
+                            doc='Δt, or "auto": t_c/5 of eq. 23 for the smallest particles '
+                                "at v_rel = √(2 g h0), or the drag time m/c_fluid where "
+                                "shorter.")
+    settle_time: float = _spec(1.0, 0.0, lo_open=True, units="s",
+                               doc="Simulated settling time after each new layer.")
+    theta: float = _spec(0.0, 0.0, 1.0, range_doc="0 (θ > 0 is refused)",
+                         doc="θ of the trapezoidal rule (eqs. 17–21); only θ = 0, the "
+                             "explicit scheme, is implemented.")
+    integrator: str = _spec("algorithm2", choices=("algorithm2", "forward-euler"), kind=str,
+                            doc="θ = 0 scheme: x advanced with v(t+Δt) (`algorithm2`, the "
+                                "paper's Algorithm 2) or with v(t) (`forward-euler`).")
+    skin: float = _spec(0.2, 0.0, 10.0, lo_open=True,
+                        doc="Verlet skin of the neighbour list in units of the largest "
+                            "radius; the list is rebuilt when a particle has moved half "
+                            "of it.")
+    max_overlap: float = _spec(0.1, 0.0, 1.0, lo_open=True,
+                               doc="Largest overlap δ / min(r_i, r_j) (δ / r_i at a wall) "
+                                   "before the run stops with `UnstableStepError`.")
+    ke_stop: float = _spec(0.0, 0.0, units="J",
+                           doc="End a settling stage early once the kinetic energy per "
+                               "particle is below this (0: off); tested every 100 steps "
+                               "after the layer's fall time √(2 h0 / g).")
 
     def _check(self) -> None:
         if isinstance(self.dt, str) and self.dt != "auto":
@@ -288,7 +388,7 @@ class Dynamics(_Section):
         if self.theta != 0.0:
             raise ParameterError(
                 f"dynamics.theta = {self.theta:g} is not implemented; only theta = 0 "
-                "(explicit, SPEC section 3) is available")
+                "(explicit) is available")
 
 
 _SECTIONS: dict[str, type[_Section]] = {
@@ -300,6 +400,14 @@ _SECTIONS: dict[str, type[_Section]] = {
 @dataclass(frozen=True)
 class Scene:
     """A complete, validated scene. Build it with :meth:`from_toml` or :meth:`from_dict`."""
+
+    #: Checks across sections, in words (for the key reference); r_max and r_min are
+    #: ``particles.radius`` (congruent) or ``particles.max`` and ``particles.min``.
+    _rules: ClassVar[tuple[str, ...]] = (
+        "`domain.length` (and `domain.width` in 3D) ≥ 2 r_max, one largest diameter.",
+        "`domain.height` ≥ 2 r_min, one smallest diameter.",
+        "`layers.thickness` ≥ 2 r_max.",
+    )
 
     domain: Domain
     particles: Particles = field(default_factory=Particles)
@@ -346,7 +454,7 @@ class Scene:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scene:
-        """Load a scene TOML file (SI units; DESIGN section 3)."""
+        """Load a scene TOML file (SI units; every key in docs/scene.md)."""
         with open(path, "rb") as fh:
             return cls.from_dict(tomllib.load(fh))
 
@@ -363,7 +471,7 @@ class Scene:
 
     def fast(self) -> Scene:
         """The "fast" settings measured by workflows/accuracy: 0.7 s of settling per layer
-        and, with damping xi >= 0.1 and Algorithm 2, dt = t_c / 3.2 (SPEC eq. 23). On the
+        and, with damping xi >= 0.1 and Algorithm 2, dt = t_c / 3.2 (the paper's eq. 23). On the
         paper's 2D material phi and the coordination stay within the packs' scatter of the
         converged values, for about half the cost of the paper's settings."""
         from .physics import scene_collision_time
