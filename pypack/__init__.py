@@ -7,6 +7,7 @@ from .errors import (
     ParameterError,
     PypackError,
     RSASaturationError,
+    RunInterrupted,
     UnsettledPackWarning,
     UnstableStepError,
 )
@@ -16,7 +17,7 @@ from .scene import Scene
 from .study import open_study, run_study
 
 __all__ = [
-    "Pack", "ParameterError", "PypackError", "RSASaturationError", "Scene", "State",
+    "Pack", "ParameterError", "PypackError", "RSASaturationError", "RunInterrupted", "Scene", "State",
     "UnsettledPackWarning", "UnstableStepError", "__version__", "analysis", "export", "generate",
     "neighbour_pairs", "open_study", "run_study", "simulate",
 ]

@@ -19,5 +19,9 @@ class RSASaturationError(PypackError):
     """Random sequential addition could not reach the requested layer density."""
 
 
+class RunInterrupted(PypackError):
+    """A run was asked to stop (e.g. by Ctrl-C) and stopped cleanly before finishing."""
+
+
 class UnsettledPackWarning(UserWarning):
     """The last settling stage ended with the bed still moving or not in contact."""

@@ -7,6 +7,7 @@ import math
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -15,7 +16,7 @@ from ._version import __version__
 from .analysis.contacts import contacts_per_particle
 from .core import rng_state, rsa_layer, simulate
 from .domain import max_height, packing_density, surface_height
-from .errors import ParameterError, PypackError, UnsettledPackWarning
+from .errors import ParameterError, PypackError, RunInterrupted, UnsettledPackWarning
 from .physics import check_step, masses, time_step
 from .results import Pack
 from .scene import Scene
@@ -56,7 +57,8 @@ def _progress_bar(enabled: bool, scene: Scene) -> Any:
 
 
 def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: bool = False,
-             *, threads: int = 1, max_layers: int | None = None) -> Pack:
+             *, threads: int = 1, max_layers: int | None = None,
+             should_stop: Callable[[], bool] | None = None) -> Pack:
     """Generate one pack by Algorithm 1 (docs/model.md §1).
 
     Layers are added by RSA in the slab [top, top + h0], where top = max(z + r), and the
@@ -75,6 +77,9 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     max_layers : int, optional
         Safety bound on the number of layers (default: four times the number a
         layer of density phi0 that never compacts would need, plus 10).
+    should_stop : callable, optional
+        Asked after every settling stage; when it returns True the run ends with
+        :class:`~pypack.errors.RunInterrupted` (nothing of the unfinished pack is kept).
 
     Returns
     -------
@@ -138,6 +143,10 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
                                ("wall_time", time.perf_counter() - t_layer),
                                ("steps", info["steps"]), ("tries", tries)):
                 log[key].append(value)
+            if should_stop is not None and height < hd and should_stop():
+                raise RunInterrupted(
+                    f"stopped on request after layer {k + 1} (bed height {height:.4g} m of "
+                    f"{hd:g} m); the pack is not finished")
             if bar is not None:
                 bar.n = round(min(height, hd), 6)
                 bar.set_postfix_str(f"layer {k + 1}, N={radii.size}, "
