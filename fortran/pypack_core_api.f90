@@ -9,8 +9,8 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
                   poisson_wall, damping, friction, wall_friction, gravity, drag, vfluid, alpha1, beta1, &
                   alpha2, beta2, cutoff, dt, skin, max_overlap_bound, ke_stop, ke_stop_from, &
                   integrator, &
-                  nthreads, nsteps, nke, steps_done, nrebuilds, max_overlap, ke, ke_step, &
-                  status)
+                  nthreads, nsteps, nke, check_every, progress, steps_done, nrebuilds, &
+                  max_overlap, ke, ke_step, status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use pypack_kinds, only: status_invalid_input, status_unsupported
   use pypack_params, only: settle_params, integrator_algorithm2, integrator_forward_euler
@@ -25,7 +25,10 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
                                 friction, wall_friction, gravity, drag, alpha1, beta1, &
                                 alpha2, beta2, &
                                 cutoff, dt, skin, max_overlap_bound, ke_stop
-  integer(c_int), intent(in) :: ke_stop_from, integrator, nthreads, nsteps, nke
+  integer(c_int), intent(in) :: ke_stop_from, integrator, nthreads, nsteps, nke, check_every
+  integer(c_int), external :: progress    ! asked every check_every steps: non-zero stops
+  !f2py integer(c_int) :: steps, stop_now
+  !f2py stop_now = progress(steps)
   integer(c_int), intent(out) :: steps_done, nrebuilds, status
   real(c_double), intent(out) :: max_overlap
   real(c_double), intent(out) :: ke(nke)
@@ -82,9 +85,11 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
 
   allocate(samples(nke))
   if (nd == 2) then
-    call settle_2d(p, n, x, v, w, r, nsteps, steps, rebuilds, max_overlap, ke, samples, stat)
+    call settle_2d(p, n, x, v, w, r, nsteps, check_every, progress, steps, rebuilds, max_overlap, &
+                   ke, samples, stat)
   else
-    call settle_3d(p, n, x, v, w, r, nsteps, steps, rebuilds, max_overlap, ke, samples, stat)
+    call settle_3d(p, n, x, v, w, r, nsteps, check_every, progress, steps, rebuilds, max_overlap, &
+                   ke, samples, stat)
   end if
   steps_done = steps
   nrebuilds = rebuilds
@@ -171,13 +176,14 @@ subroutine rsa_layer(x_old, r_old, nd, n_old, box, z_lo, z_hi, target, law, radi
 end subroutine rsa_layer
 
 !> The status codes of the compiled core, in the order ok, nonfinite, overlap,
-!> rsa_saturated, invalid_input, unsupported, capacity (pypack.core.Status).
+!> rsa_saturated, invalid_input, unsupported, capacity, interrupted (pypack.core.Status).
 subroutine status_codes(codes)
   use, intrinsic :: iso_c_binding, only: c_int
   use pypack_kinds, only: status_ok, status_nonfinite, status_overlap, status_rsa_saturated, &
-                          status_invalid_input, status_unsupported, status_capacity
+                          status_invalid_input, status_unsupported, status_capacity, &
+                          status_interrupted
   implicit none (type, external)
-  integer(c_int), intent(out) :: codes(7)
+  integer(c_int), intent(out) :: codes(8)
   codes = [status_ok, status_nonfinite, status_overlap, status_rsa_saturated, &
-           status_invalid_input, status_unsupported, status_capacity]
+           status_invalid_input, status_unsupported, status_capacity, status_interrupted]
 end subroutine status_codes

@@ -7,10 +7,11 @@
   !> Fortran.
   !> w is (ns, n) when p%rotations, (ns, 0) otherwise: no spin work, no moments.
   !> ke(k) is the kinetic energy (J) after step ke_step(k); unused samples keep step 0.
-  subroutine settle(p, n, x, v, w, r, nsteps, steps_done, nrebuilds, max_overlap, &
-                    ke, ke_step, status)
+  subroutine settle(p, n, x, v, w, r, nsteps, check_every, progress, steps_done, nrebuilds, &
+                    max_overlap, ke, ke_step, status)
     type(settle_params), intent(in) :: p
-    integer, intent(in) :: n, nsteps
+    integer, intent(in) :: n, nsteps, check_every
+    procedure(progress_callback) :: progress
     real(dp), intent(inout) :: x(nd, n), v(nd, n), w(:, :)
     real(dp), intent(in) :: r(n)
     integer, intent(out) :: steps_done, nrebuilds, status
@@ -81,6 +82,14 @@
       if (p%ke_stop > 0.0_dp .and. step >= p%ke_stop_from .and. mod(step, ke_stop_every) == 0) then
         energy = kinetic_energy(n, v, w, mass, r)
         if (energy < p%ke_stop * n) exit
+      end if
+      if (check_every > 0) then
+        if (mod(step, check_every) == 0) then
+          if (progress(int(step, c_int)) /= 0) then
+            status = status_interrupted
+            exit
+          end if
+        end if
       end if
     end do
     ! Always report the final state's energy in the last filled sample slot.

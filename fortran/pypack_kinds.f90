@@ -5,7 +5,8 @@ module pypack_kinds
   private
   public :: dp, pi
   public :: status_ok, status_nonfinite, status_overlap, status_rsa_saturated, &
-            status_invalid_input, status_unsupported, status_capacity
+            status_invalid_input, status_unsupported, status_capacity, &
+            status_interrupted
 
   real(dp), parameter :: pi = 3.141592653589793238462643383279502884_dp
 
@@ -19,4 +20,5 @@ module pypack_kinds
   integer, parameter :: status_invalid_input = 4   !< sizes, radii or scalars out of range
   integer, parameter :: status_unsupported = 5     !< a requested scheme is not implemented
   integer, parameter :: status_capacity = 6        !< an output buffer is too small: grow it, call again
+  integer, parameter :: status_interrupted = 7     !< the caller's progress callback asked to stop
 end module pypack_kinds

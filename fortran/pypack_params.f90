@@ -2,10 +2,11 @@
 !> Feature switches (rotations, friction, drag, near-field) are fixed here, outside the
 !> step loop, so that each scene pays only for the physics it has (docs/model.md, section 3).
 module pypack_params
+  use, intrinsic :: iso_c_binding, only: c_int
   use pypack_kinds, only: dp
   implicit none (type, external)
   private
-  public :: settle_params, thread_forces, integrator_algorithm2, integrator_forward_euler, tiny_slip
+  public :: settle_params, thread_forces, progress_callback, integrator_algorithm2, integrator_forward_euler, tiny_slip
 
   integer, parameter :: integrator_algorithm2 = 0      !< paper's Algorithm 2: x(t+dt) = x(t) + dt v(t+dt)
   integer, parameter :: integrator_forward_euler = 1   !< eq. 21 read literally: x(t+dt) = x(t) + dt v(t)
@@ -37,6 +38,17 @@ module pypack_params
     logical :: use_drag = .false.
     logical :: use_nearfield = .false.
   end type settle_params
+
+  !> The caller's progress callback, asked every check_every steps with the steps done;
+  !> a non-zero answer ends the stage with status_interrupted. Through it the Python
+  !> layer handles Ctrl-C within a fraction of a second during a long stage.
+  abstract interface
+    function progress_callback(steps) result(stop_now)
+      import :: c_int
+      integer(c_int), intent(in) :: steps
+      integer(c_int) :: stop_now
+    end function progress_callback
+  end interface
 
   !> Per-thread force and moment buffers of the parallel pair loop, combined in a fixed
   !> thread order so that a seed gives the same pack for a given thread count (an OpenMP

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import numbers
+import signal
+import threading
 import time
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -27,6 +32,7 @@ class Status(enum.IntEnum):
     INVALID_INPUT = 4      #: sizes, radii or scalars out of range
     UNSUPPORTED = 5        #: a requested scheme is not implemented
     CAPACITY = 6           #: an output buffer is too small: grow it and call again
+    INTERRUPTED = 7        #: the progress callback asked to stop (Ctrl-C)
 
 
 INTEGRATORS = {"algorithm2": 0, "forward-euler": 1}
@@ -35,13 +41,25 @@ INTEGRATORS = {"algorithm2": 0, "forward-euler": 1}
 KE_SAMPLES = 100
 
 
-def _as_columns(a: Any, n: int, dim: int, name: str) -> np.ndarray:
-    """A private (dim, N) Fortran-ordered float64 copy of an (N, dim) array."""
-    arr = np.array(a, dtype=np.float64, order="C", copy=True)
-    if arr.shape != (n, dim):
-        raise ParameterError(f"{name} must have shape (N, {dim}) = ({n}, {dim}), got {arr.shape}")
+def real_array(a: Any, name: str) -> np.ndarray:
+    """A fresh C-ordered float64 copy of ``a``; complex, non-numeric or non-finite input
+    is refused with a ParameterError naming the array."""
+    raw = np.asarray(a)
+    if np.iscomplexobj(raw):
+        raise ParameterError(f"{name} must be real numbers, got a complex array")
+    if raw.dtype == object or raw.dtype.kind not in "biuf":
+        raise ParameterError(f"{name} must be an array of real numbers, got dtype {raw.dtype}")
+    arr = np.array(raw, dtype=np.float64, order="C", copy=True)
     if not np.all(np.isfinite(arr)):
         raise ParameterError(f"{name} must be finite")
+    return arr
+
+
+def _as_columns(a: Any, n: int, dim: int, name: str) -> np.ndarray:
+    """A private (dim, N) Fortran-ordered float64 copy of an (N, dim) array."""
+    arr = real_array(a, name)
+    if arr.shape != (n, dim):
+        raise ParameterError(f"{name} must have shape (N, {dim}) = ({n}, {dim}), got {arr.shape}")
     return arr.T   # (dim, N), Fortran-contiguous view of the fresh copy: f2py copies nothing
 
 
@@ -49,13 +67,56 @@ def _spin_columns(spins: Any, n: int, dim: int) -> np.ndarray:
     ns = 1 if dim == 2 else 3
     if spins is None:
         return np.zeros((ns, n), dtype=np.float64, order="F")
-    arr = np.array(spins, dtype=np.float64, copy=True).reshape(n, ns) if dim == 2 else \
-        np.array(spins, dtype=np.float64, order="C", copy=True)
-    if arr.shape != (n, ns):
-        raise ParameterError(f"spins must have shape ({n},) in 2D or ({n}, 3) in 3D")
-    if not np.all(np.isfinite(arr)):
-        raise ParameterError("spins must be finite")
-    return np.ascontiguousarray(arr).T
+    arr = real_array(spins, "spins")
+    want = (n,) if dim == 2 else (n, 3)
+    if arr.shape != want and not (dim == 2 and arr.shape == (n, 1)):
+        raise ParameterError(f"spins must have shape {want} in {dim}D (one spin per particle"
+                             f"{'' if dim == 2 else ', 3 components'}), got {arr.shape}")
+    return np.ascontiguousarray(arr.reshape(n, ns)).T
+
+
+def _integer(value: Any, name: str, lo: int) -> int:
+    """``value`` as a Python int >= lo (NumPy integers accepted, booleans refused)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < lo:
+        raise ParameterError(f"{name} must be an integer >= {lo}, got {value!r}")
+    return int(value)
+
+
+def _finite_real(value: Any, name: str, lo: float) -> float:
+    """``value`` as a Python float >= lo (NumPy scalars accepted; bool, complex refused)."""
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+            or not np.isfinite(value) or value < lo):
+        raise ParameterError(f"{name} must be a finite number >= {lo:g}, got {value!r}")
+    return float(value)
+
+
+#: The compiled core counts steps and particles in 32-bit integers.
+INT32_MAX = 2**31 - 1
+
+#: Particle-steps between two calls of the core's progress callback (about 0.1 s).
+CHECK_PARTICLE_STEPS = 1_000_000
+
+
+@contextlib.contextmanager
+def _interrupt_flag() -> Iterator[list[int]]:
+    """A list that receives the signal number when Ctrl-C arrives during the block.
+
+    In the main thread, with Python's default SIGINT handler in place, the handler is
+    swapped for one that only records the signal; the compiled core asks for it through
+    its progress callback and stops within a fraction of a second. Elsewhere (worker
+    threads, or a caller with its own handler, such as a study) the callback still runs,
+    which lets that handler run.
+    """
+    flag: list[int] = []
+    swap = (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+    if swap:
+        signal.signal(signal.SIGINT, lambda signum, frame: flag.append(signum))
+    try:
+        yield flag
+    finally:
+        if swap:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def cell_order(positions: np.ndarray, cell: float) -> np.ndarray:
@@ -124,23 +185,24 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     State
     """
     dim = scene.domain.dimension
-    r = np.array(radii, dtype=np.float64, copy=True).reshape(-1)
+    r = real_array(radii, "radii").reshape(-1)
     n = r.size
-    if np.any(~np.isfinite(r)) or np.any(r <= 0.0):
-        raise ParameterError("radii must be finite and > 0 m")
+    if np.any(r <= 0.0):
+        raise ParameterError("radii must be > 0 m")
     x = _as_columns(positions, n, dim, "positions")
     v = _as_columns(velocities, n, dim, "velocities")
-    if (not isinstance(duration, int | float) or not duration >= 0.0
-            or not np.isfinite(duration)):
-        raise ParameterError(f"duration must be a finite number >= 0 s, got {duration!r}")
-    if not isinstance(threads, int) or threads < 1:
-        raise ParameterError(f"threads must be an integer >= 1, got {threads!r}")
+    duration = _finite_real(duration, "duration (s)", 0.0)
+    threads = _integer(threads, "threads", 1)
     dyn = scene.dynamics
     rotations = dyn.rotations
     ns = 1 if dim == 2 else 3
     w = _spin_columns(spins, n, dim) if rotations else np.zeros((ns, 0), order="F")
     dt = time_step(scene)
     nsteps = int(round(duration / dt))
+    if nsteps > INT32_MAX:
+        raise ParameterError(
+            f"duration = {duration:g} s at dt = {dt:.3g} s is {nsteps:.3g} steps, more than "
+            f"the {INT32_MAX} steps one settling stage can count; shorten the stage")
     if n == 0:
         empty = np.zeros((0, dim))
         return State(empty, empty.copy(), (np.zeros(0) if dim == 2 else np.zeros((0, 3)))
@@ -165,20 +227,26 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
                   np.asfortranarray(w[:, order]) if rotations else w, r[order])
 
     t0 = time.perf_counter()
-    steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
-        x=x, v=v, w=w, r=r, box=box, density=scene.particles.density,
-        young=mat.young, poisson=mat.poisson,
-        young_wall=mat.wall_young or mat.young,
-        poisson_wall=mat.poisson if mat.wall_poisson is None else mat.wall_poisson,
-        damping=mat.damping, friction=mat.friction,
-        wall_friction=mat.friction if mat.wall_friction is None else mat.wall_friction,
-        gravity=frc.gravity, drag=frc.drag, vfluid=vfluid,
-        alpha1=nf.alpha1, beta1=nf.beta1, alpha2=nf.alpha2, beta2=nf.beta2, cutoff=nf.cutoff,
-        dt=dt, skin=skin, max_overlap_bound=dyn.max_overlap, ke_stop=dyn.ke_stop,
-        ke_stop_from=min(ke_stop_from, 2**31 - 1),
-        integrator=INTEGRATORS[dyn.integrator], nthreads=threads,
-        nsteps=nsteps, nke=KE_SAMPLES)
+    with _interrupt_flag() as interrupted:
+        steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
+            progress=lambda steps: 1 if interrupted else 0,
+            check_every=max(1, min(nsteps, CHECK_PARTICLE_STEPS // n)),
+            x=x, v=v, w=w, r=r, box=box, density=scene.particles.density,
+            young=mat.young, poisson=mat.poisson,
+            young_wall=mat.wall_young or mat.young,
+            poisson_wall=mat.poisson if mat.wall_poisson is None else mat.wall_poisson,
+            damping=mat.damping, friction=mat.friction,
+            wall_friction=mat.friction if mat.wall_friction is None else mat.wall_friction,
+            gravity=frc.gravity, drag=frc.drag, vfluid=vfluid,
+            alpha1=nf.alpha1, beta1=nf.beta1, alpha2=nf.alpha2, beta2=nf.beta2, cutoff=nf.cutoff,
+            dt=dt, skin=skin, max_overlap_bound=dyn.max_overlap, ke_stop=dyn.ke_stop,
+            ke_stop_from=min(ke_stop_from, INT32_MAX),
+            integrator=INTEGRATORS[dyn.integrator], nthreads=threads,
+            nsteps=nsteps, nke=KE_SAMPLES)
     wall = time.perf_counter() - t0
+    if interrupted or status == Status.INTERRUPTED:
+        raise KeyboardInterrupt(f"interrupted in the compiled core after {int(steps)} of "
+                                f"{nsteps} steps of a settling stage")
     raise_for_status(int(status), scene, dt, int(steps), float(max_overlap))
     keep = ke_step > 0
     back = np.empty_like(order)

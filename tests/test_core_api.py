@@ -51,7 +51,8 @@ def _settle_args(integrator: int) -> dict:
                 damping=0.1, friction=0.0, wall_friction=0.0, gravity=2.0, drag=0.0,
                 vfluid=np.zeros(3), alpha1=0.0, beta1=0.0, alpha2=0.0, beta2=0.0, cutoff=0.0,
                 dt=1e-5, skin=0.002, max_overlap_bound=0.1, ke_stop=0.0, ke_stop_from=0,
-                integrator=integrator, nthreads=1, nsteps=10, nke=2)
+                integrator=integrator, nthreads=1, nsteps=10, nke=2, check_every=0,
+                progress=lambda steps: 0)
 
 
 def test_unknown_integrator_code_is_refused_not_run() -> None:
@@ -62,3 +63,51 @@ def test_unknown_integrator_code_is_refused_not_run() -> None:
     steps, *_, status = _core.settle(**args)
     assert status == Status.UNSUPPORTED and steps == 0
     np.testing.assert_array_equal(args["x"], x0)
+
+
+def test_progress_callback_is_asked_every_check_every_steps_and_can_stop() -> None:
+    asked: list[int] = []
+
+    def progress(steps: int) -> int:
+        asked.append(steps)
+        return 1 if steps >= 6 else 0
+
+    args = _settle_args(0) | {"nsteps": 10, "check_every": 3, "progress": progress}
+    steps, *_, status = _core.settle(**args)
+    assert asked == [3, 6]
+    assert status == Status.INTERRUPTED and steps == 6
+
+
+def test_ctrl_c_ends_a_long_stage_within_a_second(tmp_path) -> None:
+    """A real SIGINT to a process running one long settling stage in the core."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "long_stage.py"
+    script.write_text(
+        "import sys, time, numpy as np, pypack\n"
+        "s = pypack.Scene.from_dict({'domain': {'dimension': 2, 'length': 1.0, 'height': 0.5},"
+        " 'dynamics': {'settle_time': 1.0e4, 'dt': 1e-4}})\n"
+        "x = np.column_stack([np.linspace(0.02, 0.98, 40), np.full(40, 0.2)])\n"
+        "print('running', flush=True)\n"
+        "t0 = time.perf_counter()\n"
+        "try:\n"
+        "    pypack.simulate(x, np.zeros_like(x), np.full(40, 0.01), s, 1.0e4)\n"
+        "except KeyboardInterrupt as exc:\n"
+        "    print('interrupted', exc, flush=True)\n"
+        "    sys.exit(130)\n")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "running"
+        time.sleep(1.5)                       # well inside the 1e8-step stage
+        sent = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+        elapsed = time.perf_counter() - sent
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, out
+    assert "interrupted in the compiled core after" in out
+    assert elapsed < 3.0          # ~0.1 s of stepping between two checks, plus exit
