@@ -159,14 +159,15 @@
       if (.not. allocated(work%f)) then
         allocate(work%f(nd, n, p%nthreads), work%tq(ns, size(tq, 2), p%nthreads), &
                  work%overlap(p%nthreads))
+        work%f = 0.0_dp              ! slots of threads the runtime did not start stay 0
+        work%tq = 0.0_dp
+        work%overlap = 0.0_dp
       end if
-      team = 1
-      !$omp parallel num_threads(p%nthreads) default(shared) private(i, j, t, lo, hi)
+      !$omp parallel num_threads(p%nthreads) default(shared) private(i, t, team, lo, hi)
       t = 1
+      team = 1
       !$ t = omp_get_thread_num() + 1
-      !$omp single
       !$ team = omp_get_num_threads()
-      !$omp end single
       lo = int((int(t - 1, int64) * n) / team) + 1
       hi = int((int(t, int64) * n) / team)
       work%f(:, :, t) = 0.0_dp
@@ -176,21 +177,21 @@
         call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, &
                       work%f(:, :, t), work%tq(:, :, t), work%overlap(t))
       end do
-      !$omp barrier
-      !$omp do schedule(static)
+      !$omp end parallel
+      ! The combine is serial: a few adds per particle, cheaper than a second barrier.
       do j = 1, n
-        do t = 1, team
+        do t = 1, size(work%f, 3)
           f(:, j) = f(:, j) + work%f(:, j, t)
         end do
-        if (p%rotations) then
-          do t = 1, team
+      end do
+      if (p%rotations) then
+        do j = 1, n
+          do t = 1, size(work%tq, 3)
             tq(:, j) = tq(:, j) + work%tq(:, j, t)
           end do
-        end if
-      end do
-      !$omp end do
-      !$omp end parallel
-      step_overlap = maxval(work%overlap(1:team))
+        end do
+      end if
+      step_overlap = maxval(work%overlap)
     else
       do i = 1, n
         call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, f, tq, &
