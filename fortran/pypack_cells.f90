@@ -1,5 +1,6 @@
 !> Linked-cell grid (counting sort into CSR) and a half Verlet neighbour list.
-!> The grid spans the particles' bounding box; positions outside it cannot occur.
+!> Along an open axis the grid spans the particles' bounding box; along a periodic axis
+!> (period > 0) it tiles [0, period) and wraps, and distances take the minimum image.
 !> The list holds each pair once (j > i) whose centre distance is below
 !> max(r_i + r_j, cutoff) + skin; the caller rebuilds it when some particle has moved
 !> more than skin / 2 since the last build, which keeps every contact in the list.
@@ -7,12 +8,14 @@ module pypack_cells
   use pypack_kinds, only: dp, status_ok, status_invalid_input
   implicit none (type, external)
   private
-  public :: cell_grid, neighbour_list, grid_build, neighbour_list_build
+  public :: cell_grid, neighbour_list, grid_build, neighbour_list_build, min_image
 
   type :: cell_grid
     integer :: ncell(3) = 1               !< cells per axis (1 along unused axes)
     real(dp) :: origin(3) = 0.0_dp        !< lower corner, m
-    real(dp) :: cell_size = 0.0_dp        !< edge length, m
+    real(dp) :: cell_size = 0.0_dp        !< edge length along open axes, m
+    real(dp) :: width(3) = 0.0_dp         !< cell width per axis (>= cell_size), m
+    real(dp) :: period(3) = 0.0_dp        !< period per axis, m (0: open)
     integer, allocatable :: start(:)      !< (ncells+1) CSR offsets into items
     integer, allocatable :: items(:)      !< (n) particle indices sorted by cell
     integer, allocatable :: cell_of(:)    !< (n) linear cell index of each particle, 0-based
@@ -26,22 +29,31 @@ module pypack_cells
 
 contains
 
-  !> Sort particles into cubic cells of edge >= min_size by counting sort.
+  !> Sort particles into cells of edge >= min_size by counting sort.
   !> Cells are enlarged when the bounding box would need more than about 4 n cells,
   !> so that a stray particle cannot make the grid huge (larger cells stay correct).
-  subroutine grid_build(grid, x, min_size, status)
+  !> period(k) > 0 makes axis k periodic on [0, period(k)): it needs period(k) >=
+  !> 2 min_size, so that the minimum image is the only image within reach.
+  subroutine grid_build(grid, x, min_size, status, period)
     type(cell_grid), intent(inout) :: grid
     real(dp), intent(in) :: x(:, :)
     real(dp), intent(in) :: min_size
     integer, intent(out) :: status
+    real(dp), intent(in), optional :: period(3)
     integer :: nd, n, i, k, c, ntotal
-    real(dp) :: lo(3), hi(3), cs
+    real(dp) :: lo(3), hi(3), cs, cells(3)
     integer, allocatable :: fill(:)
 
     nd = size(x, 1)
     n = size(x, 2)
     status = status_ok
+    grid%period = 0.0_dp
+    if (present(period)) grid%period(1:nd) = max(0.0_dp, period(1:nd))
     if (min_size <= 0.0_dp .or. nd < 2 .or. nd > 3) then
+      status = status_invalid_input
+      return
+    end if
+    if (any(grid%period(1:nd) > 0.0_dp .and. grid%period(1:nd) < 2.0_dp * min_size)) then
       status = status_invalid_input
       return
     end if
@@ -51,15 +63,28 @@ contains
       lo(1:nd) = minval(x, dim=2)
       hi(1:nd) = maxval(x, dim=2)
     end if
+    where (grid%period > 0.0_dp)
+      lo = 0.0_dp
+      hi = grid%period
+    end where
     cs = min_size
     ! Count cells in real arithmetic first: a stray particle far away must enlarge the
     ! cells, not overflow the integer cell counts.
-    do while (product(aint((hi(1:nd) - lo(1:nd)) / cs) + 1.0_dp) > 4.0_dp * n + 64.0_dp)
+    do
+      cells = 1.0_dp
+      where (grid%period(1:nd) > 0.0_dp)
+        cells(1:nd) = max(1.0_dp, aint(grid%period(1:nd) / cs))
+      elsewhere
+        cells(1:nd) = aint((hi(1:nd) - lo(1:nd)) / cs) + 1.0_dp
+      end where
+      if (product(cells(1:nd)) <= 4.0_dp * n + 64.0_dp) exit
       cs = cs * 1.25_dp
     end do
     grid%ncell = 1
-    grid%ncell(1:nd) = int((hi(1:nd) - lo(1:nd)) / cs) + 1
+    grid%ncell(1:nd) = int(cells(1:nd))
     grid%cell_size = cs
+    grid%width = cs
+    where (grid%period > 0.0_dp) grid%width = grid%period / grid%ncell
     grid%origin = lo
     ntotal = product(grid%ncell)
 
@@ -72,7 +97,7 @@ contains
     do i = 1, n
       c = 0
       do k = nd, 1, -1
-        c = c * grid%ncell(k) + min(grid%ncell(k) - 1, int((x(k, i) - lo(k)) / cs))
+        c = c * grid%ncell(k) + cell_index(grid, k, x(k, i))
       end do
       grid%cell_of(i) = c
       grid%start(c + 2) = grid%start(c + 2) + 1
@@ -89,16 +114,40 @@ contains
     end do
   end subroutine grid_build
 
+  !> Cell of coordinate xk along axis k (0-based), wrapped on a periodic axis.
+  pure integer function cell_index(grid, k, xk)
+    type(cell_grid), intent(in) :: grid
+    integer, intent(in) :: k
+    real(dp), intent(in) :: xk
+    if (grid%period(k) > 0.0_dp) then
+      cell_index = min(grid%ncell(k) - 1, int(modulo(xk, grid%period(k)) / grid%width(k)))
+    else
+      cell_index = min(grid%ncell(k) - 1, int((xk - grid%origin(k)) / grid%width(k)))
+    end if
+  end function cell_index
+
+  !> dx reduced to its minimum image along the periodic axes (period > 0).
+  pure subroutine min_image(dx, period)
+    real(dp), intent(inout) :: dx(:)
+    real(dp), intent(in) :: period(:)
+    integer :: k
+    do k = 1, size(dx)
+      if (period(k) > 0.0_dp) dx(k) = dx(k) - period(k) * anint(dx(k) / period(k))
+    end do
+  end subroutine min_image
+
   !> Build the half neighbour list from the grid: pairs j > i with
-  !> |x_j - x_i| < max(r_i + r_j, cutoff) + skin. The grid's cells must be at least
-  !> max(2 r_max, cutoff) + skin wide.
+  !> |x_j - x_i| < max(r_i + r_j, cutoff) + skin (minimum image on periodic axes). The
+  !> grid's cells must be at least max(2 r_max, cutoff) + skin wide.
   subroutine neighbour_list_build(nl, grid, x, r, cutoff, skin)
     type(neighbour_list), intent(inout) :: nl
     type(cell_grid), intent(in) :: grid
     real(dp), intent(in) :: x(:, :), r(:)
     real(dp), intent(in) :: cutoff, skin
-    integer :: nd, n, i, j, k, c, cx(3), ox(3), o1, o2, o3, lo3(3), hi3(3), nb, cell, count
-    real(dp) :: reach, d2
+    integer :: nd, n, i, j, k, c, cx(3), ox(3), o1, o2, o3, lo3(3), hi3(3), nb, cell, count, &
+               cc(3)
+    real(dp) :: reach, d2, dx(size(x, 1))
+    logical :: periodic
     integer, allocatable :: grown(:)
 
     nd = size(x, 1)
@@ -113,6 +162,13 @@ contains
     hi3 = 0
     lo3(1:nd) = -1
     hi3(1:nd) = 1
+    ! A periodic axis of one or two cells: each distinct neighbour cell once.
+    where (grid%period(1:nd) > 0.0_dp .and. grid%ncell(1:nd) == 2) lo3(1:nd) = 0
+    where (grid%period(1:nd) > 0.0_dp .and. grid%ncell(1:nd) == 1)
+      lo3(1:nd) = 0
+      hi3(1:nd) = 0
+    end where
+    periodic = any(grid%period(1:nd) > 0.0_dp)
     count = 0
     cx = 0
     do i = 1, n
@@ -126,16 +182,20 @@ contains
         do o2 = lo3(2), hi3(2)
           do o1 = lo3(1), hi3(1)
             ox = [o1, o2, o3]
-            if (any(cx(1:nd) + ox(1:nd) < 0 .or. cx(1:nd) + ox(1:nd) >= grid%ncell(1:nd))) cycle
+            cc = cx + ox
+            where (grid%period > 0.0_dp) cc = modulo(cc, grid%ncell)
+            if (any(cc(1:nd) < 0 .or. cc(1:nd) >= grid%ncell(1:nd))) cycle
             cell = 0
             do k = nd, 1, -1
-              cell = cell * grid%ncell(k) + cx(k) + ox(k)
+              cell = cell * grid%ncell(k) + cc(k)
             end do
             do nb = grid%start(cell + 1), grid%start(cell + 2) - 1
               j = grid%items(nb)
               if (j <= i) cycle
               reach = max(r(i) + r(j), cutoff) + skin
-              d2 = sum((x(:, j) - x(:, i))**2)
+              dx = x(:, j) - x(:, i)
+              if (periodic) call min_image(dx, grid%period(1:nd))
+              d2 = sum(dx**2)
               if (d2 >= reach * reach) cycle
               if (count == size(nl%items)) then
                 allocate(grown(2 * size(nl%items)))

@@ -5,7 +5,9 @@
 
 !> Settle one stage of nsteps steps. x, v are (nd, n) with nd = 2 or 3; w is (ns, n)
 !> with rotations on (ns = 1 in 2D, 3 in 3D) and (ns, 0) with rotations off.
-subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young_wall, &
+!> period(k) > 0 makes lateral axis k periodic (no side walls there); cylinder_radius > 0
+!> replaces the lateral walls of a 3D scene by a vertical cylinder through x = y = 0.
+subroutine settle(x, v, w, r, nd, n, ns, nw, box, period, cylinder_radius, density, young, poisson, young_wall, &
                   poisson_wall, damping, friction, wall_friction, gravity, drag, vfluid, alpha1, beta1, &
                   alpha2, beta2, cutoff, dt, skin, max_overlap_bound, ke_stop, ke_stop_from, &
                   integrator, &
@@ -20,8 +22,8 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
   implicit none (type, external)
   integer(c_int), intent(in) :: nd, n, ns, nw
   real(c_double), intent(inout) :: x(nd, n), v(nd, n), w(ns, nw)
-  real(c_double), intent(in) :: r(n), box(3), vfluid(3)
-  real(c_double), intent(in) :: density, young, poisson, young_wall, poisson_wall, damping, &
+  real(c_double), intent(in) :: r(n), box(3), period(3), vfluid(3)
+  real(c_double), intent(in) :: cylinder_radius, density, young, poisson, young_wall, poisson_wall, damping, &
                                 friction, wall_friction, gravity, drag, alpha1, beta1, &
                                 alpha2, beta2, &
                                 cutoff, dt, skin, max_overlap_bound, ke_stop
@@ -52,10 +54,17 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
     if (minval(r) <= 0.0_c_double) return
   end if
   if (dt <= 0.0_c_double .or. skin <= 0.0_c_double .or. density <= 0.0_c_double) return
+  if (any(period(nd:3) /= 0.0_c_double) .or. any(period < 0.0_c_double)) return
+  if (cylinder_radius < 0.0_c_double .or. (cylinder_radius > 0.0_c_double .and. &
+      (nd /= 3 .or. any(period > 0.0_c_double)))) return
   status = status_unsupported
   if (integrator /= integrator_algorithm2 .and. integrator /= integrator_forward_euler) return
 
   p%box = box
+  p%period = period
+  p%periodic = any(period > 0.0_c_double)
+  p%cylinder_radius = cylinder_radius
+  p%cylinder = cylinder_radius > 0.0_c_double
   p%density = density
   p%estar = effective_modulus(young, poisson, young, poisson)
   p%estar_wall = effective_modulus(young, poisson, young_wall, poisson_wall)
@@ -98,15 +107,16 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, density, young, poisson, young
 end subroutine settle
 
 !> All pairs (i, j), i < j (1-based), with |x_j - x_i| < max(r_i + r_j, cutoff) + skin,
-!> from the linked-cell grid. If capacity is too small, status is status_capacity and
-!> npairs says how many there are.
-subroutine neighbour_pairs(x, r, nd, n, cutoff, skin, capacity, pairs, npairs, status)
+!> from the linked-cell grid; along axes with period(k) > 0 positions must lie in
+!> [0, period(k)) and distances take the minimum image. If capacity is too small, status
+!> is status_capacity and npairs says how many there are.
+subroutine neighbour_pairs(x, r, nd, n, cutoff, skin, period, capacity, pairs, npairs, status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use pypack_kinds, only: status_ok, status_invalid_input, status_capacity
   use pypack_cells, only: cell_grid, neighbour_list, grid_build, neighbour_list_build
   implicit none (type, external)
   integer(c_int), intent(in) :: nd, n, capacity
-  real(c_double), intent(in) :: x(nd, n), r(n), cutoff, skin
+  real(c_double), intent(in) :: x(nd, n), r(n), cutoff, skin, period(3)
   integer(c_int), intent(out) :: pairs(2, capacity), npairs, status
   !f2py intent(hide), depend(x) :: nd = shape(x, 0)
   !f2py intent(hide), depend(x) :: n = shape(x, 1)
@@ -121,7 +131,7 @@ subroutine neighbour_pairs(x, r, nd, n, cutoff, skin, capacity, pairs, npairs, s
     status = status_ok
     return
   end if
-  call grid_build(grid, x, max(2.0_c_double * maxval(r), cutoff) + skin, status)
+  call grid_build(grid, x, max(2.0_c_double * maxval(r), cutoff) + skin, status, period)
   if (status /= status_ok) return
   call neighbour_list_build(nl, grid, x, r, cutoff, skin)
   npairs = nl%npairs

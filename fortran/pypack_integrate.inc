@@ -92,6 +92,7 @@
         end if
       end if
     end do
+    if (p%periodic) call wrap_positions(p, n, x)
     ! Always report the final state's energy in the last filled sample slot.
     if (nke > 0 .and. status == status_ok) then
       if (isample <= nke) then
@@ -114,7 +115,10 @@
 
     subroutine rebuild(stat)
       integer, intent(out) :: stat
-      call grid_build(grid, x, reach, stat)
+      ! Periodic axes: positions are wrapped into [0, period) here and at the end only;
+      ! between list builds they move freely, and distances take the minimum image.
+      if (p%periodic) call wrap_positions(p, n, x)
+      call grid_build(grid, x, reach, stat, p%period)
       if (stat /= status_ok) return
       call neighbour_list_build(nl, grid, x, r, p%cutoff, p%skin)
       call pair_coefficients(p, n, r, mass, nl, pair_k, pair_d)
@@ -202,33 +206,64 @@
     call wall_contacts(p, n, x, v, w, r, mass, inv_r, f, tq, step_overlap)
   end subroutine compute_forces
 
-  !> Rigid walls: x_k = 0 and x_k = box(k) on the lateral axes, the floor x_nd = 0, no
-  !> lid. Same law as a pair with r* = r_i, m* = m_i and the wall's E* (docs/model.md, section 2).
+  !> Wrap the periodic coordinates into [0, period).
+  subroutine wrap_positions(p, n, x)
+    type(settle_params), intent(in) :: p
+    integer, intent(in) :: n
+    real(dp), intent(inout) :: x(nd, n)
+    integer :: axis
+    do axis = 1, nd - 1
+      if (p%period(axis) > 0.0_dp) x(axis, :) = modulo(x(axis, :), p%period(axis))
+    end do
+  end subroutine wrap_positions
+
+  !> Rigid walls: the floor x_nd = 0, no lid, and either the planes x_k = 0 and
+  !> x_k = box(k) on each lateral axis that is not periodic, or (cylinder) the curved
+  !> wall at distance R from the vertical axis through x = y = 0. Same law as a pair
+  !> with r* = r_i, m* = m_i and the wall's E* (docs/model.md, section 2).
   subroutine wall_contacts(p, n, x, v, w, r, mass, inv_r, f, tq, step_overlap)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
     real(dp), intent(inout) :: f(:, :), tq(:, :), step_overlap
     integer :: i, axis
+    real(dp) :: normal(nd), rho
     do i = 1, n
-      if (x(nd, i) < r(i)) call wall_contact(i, nd, -1.0_dp, r(i) - x(nd, i))
+      if (x(nd, i) < r(i)) call wall_contact(i, unit_normal(nd, -1.0_dp), r(i) - x(nd, i))
+      if (p%cylinder) then
+        rho = sqrt(sum(x(1:nd - 1, i)**2))
+        if (rho > p%cylinder_radius - r(i) .and. rho > 0.0_dp) then
+          normal = 0.0_dp
+          normal(1:nd - 1) = x(1:nd - 1, i) / rho              ! outward, towards the wall
+          call wall_contact(i, normal, rho + r(i) - p%cylinder_radius)
+        end if
+        cycle
+      end if
       do axis = 1, nd - 1
-        if (x(axis, i) < r(i)) call wall_contact(i, axis, -1.0_dp, r(i) - x(axis, i))
+        if (p%period(axis) > 0.0_dp) cycle
+        if (x(axis, i) < r(i)) call wall_contact(i, unit_normal(axis, -1.0_dp), r(i) - x(axis, i))
         if (x(axis, i) > p%box(axis) - r(i)) &
-          call wall_contact(i, axis, 1.0_dp, x(axis, i) + r(i) - p%box(axis))
+          call wall_contact(i, unit_normal(axis, 1.0_dp), x(axis, i) + r(i) - p%box(axis))
       end do
     end do
 
   contains
 
-    !> Contact of particle i with the wall normal to axis on the given side (-1: at 0).
-    subroutine wall_contact(i, axis, side, delta)
-      integer, intent(in) :: i, axis
-      real(dp), intent(in) :: side, delta
-      real(dp) :: wall_normal(nd), fvec(nd), mvec(ns), wi(ns), zero_spin(ns)
+    pure function unit_normal(axis, side) result(u)
+      integer, intent(in) :: axis
+      real(dp), intent(in) :: side
+      real(dp) :: u(nd)
+      u = 0.0_dp
+      u(axis) = side
+    end function unit_normal
+
+    !> Contact of particle i with a wall whose unit normal points from the particle to
+    !> the wall, overlapping it by delta.
+    subroutine wall_contact(i, wall_normal, delta)
+      integer, intent(in) :: i
+      real(dp), intent(in) :: wall_normal(nd), delta
+      real(dp) :: fvec(nd), mvec(ns), wi(ns), zero_spin(ns)
       step_overlap = max(step_overlap, delta * inv_r(i))
-      wall_normal = 0.0_dp
-      wall_normal(axis) = side                                  ! from the particle to the wall
       wi = 0.0_dp
       zero_spin = 0.0_dp
       if (p%rotations) wi = w(:, i)
@@ -304,6 +339,7 @@
       do k = k0, min(kend, k0 + chunk - 1)
         j = items(k)
         dx = x(:, j) - xi
+        if (p%periodic) call min_image(dx, p%period(1:nd))
         d2 = sum(dx * dx)
         rs = ri + r(j)
         ck(nc + 1) = k
@@ -314,6 +350,7 @@
         k = ck(c)
         j = items(k)
         dx = x(:, j) - xi
+        if (p%periodic) call min_image(dx, p%period(1:nd))
         d2 = cd2(c)
         rj = r(j)
         rs = ri + rj
@@ -351,6 +388,7 @@
       do k = start(i), kend
         j = items(k)
         dx = x(:, j) - xi
+        if (p%periodic) call min_image(dx, p%period(1:nd))
         d2 = sum(dx * dx)
         if (d2 < rc2) then
           d = sqrt(d2)

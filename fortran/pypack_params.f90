@@ -15,6 +15,8 @@ module pypack_params
 
   type :: settle_params
     real(dp) :: box(3) = 0.0_dp          !< domain lengths (L, B) along the lateral axes, m
+    real(dp) :: period(3) = 0.0_dp       !< period of each axis, m (0: open; lateral only)
+    real(dp) :: cylinder_radius = 0.0_dp !< R of a vertical cylinder through x = y = 0, m (0: box)
     real(dp) :: density = 1000.0_dp      !< rho, kg/m^3
     real(dp) :: estar = 0.0_dp           !< particle-particle E*, Pa (paper eq. 8)
     real(dp) :: estar_wall = 0.0_dp      !< particle-wall E*, Pa
@@ -37,6 +39,8 @@ module pypack_params
     logical :: use_friction = .false.    !< particle-particle friction (wall: wall_friction > 0)
     logical :: use_drag = .false.
     logical :: use_nearfield = .false.
+    logical :: periodic = .false.        !< some lateral axis is periodic: minimum images
+    logical :: cylinder = .false.        !< curved wall instead of the lateral planes (3D)
   end type settle_params
 
   !> The caller's progress callback, asked every check_every steps with the steps done;

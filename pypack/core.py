@@ -231,7 +231,8 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
         steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
             progress=lambda steps: 1 if interrupted else 0,
             check_every=max(1, min(nsteps, CHECK_PARTICLE_STEPS // n)),
-            x=x, v=v, w=w, r=r, box=box, density=scene.particles.density,
+            x=x, v=v, w=w, r=r, box=box, period=np.zeros(3), cylinder_radius=0.0,
+            density=scene.particles.density,
             young=mat.young, poisson=mat.poisson,
             young_wall=mat.wall_young or mat.young,
             poisson_wall=mat.poisson if mat.wall_poisson is None else mat.wall_poisson,
@@ -279,7 +280,7 @@ def neighbour_pairs(positions: Any, radii: Any, cutoff: float = 0.0,
     eps = max(skin, 1e-300)
     while True:
         pairs, npairs, status = _core.neighbour_pairs(x=x, r=r, cutoff=cutoff, skin=eps,
-                                                      capacity=capacity)
+                                                      period=np.zeros(3), capacity=capacity)
         if status == Status.OK:
             break
         if status != Status.CAPACITY:

@@ -25,10 +25,12 @@ def test_python_status_table_equals_the_fortran_one() -> None:
 def test_neighbour_pairs_reports_capacity_overflow_with_the_count() -> None:
     x = np.asfortranarray([[0.0, 0.015, 0.03], [0.0, 0.0, 0.0]])       # a touching row
     r = np.full(3, 0.01)
-    _, npairs, status = _core.neighbour_pairs(x=x, r=r, cutoff=0.0, skin=1e-9, capacity=1)
+    _, npairs, status = _core.neighbour_pairs(x=x, r=r, cutoff=0.0, skin=1e-9,
+                                              period=np.zeros(3), capacity=1)
     assert status == Status.CAPACITY
     assert npairs == 2                     # (1, 2) and (2, 3) overlap; 1 and 3 are 0.03 apart
-    pairs, npairs, status = _core.neighbour_pairs(x=x, r=r, cutoff=0.0, skin=1e-9, capacity=2)
+    pairs, npairs, status = _core.neighbour_pairs(x=x, r=r, cutoff=0.0, skin=1e-9,
+                                                  period=np.zeros(3), capacity=2)
     assert status == Status.OK and npairs == 2
     np.testing.assert_array_equal(pairs, [[1, 2], [2, 3]])
 
@@ -47,6 +49,7 @@ def _settle_args(integrator: int) -> dict:
     n = 2
     return dict(x=np.asfortranarray([[0.1, 0.3], [0.1, 0.1]]), v=np.zeros((2, n), order="F"),
                 w=np.zeros((1, 0), order="F"), r=np.full(n, 0.01), box=np.array([1.0, 0, 0]),
+                period=np.zeros(3), cylinder_radius=0.0,
                 density=1000.0, young=1e8, poisson=0.25, young_wall=1e8, poisson_wall=0.25,
                 damping=0.1, friction=0.0, wall_friction=0.0, gravity=2.0, drag=0.0,
                 vfluid=np.zeros(3), alpha1=0.0, beta1=0.0, alpha2=0.0, beta2=0.0, cutoff=0.0,
