@@ -158,15 +158,16 @@ end subroutine neighbour_pairs
 !> them exactly), advanced in place. tries: centres drawn.
 !> status_rsa_saturated: max_tries consecutive failed tries; status_capacity: more than
 !> capacity particles are needed; status_invalid_input: invalid law, sizes or state.
-subroutine rsa_layer(x_old, r_old, nd, n_old, box, z_lo, z_hi, target, law, radius, mean, &
-                     std, r_lo, r_hi, keep_radius, state, max_tries, capacity, x_new, r_new, n_new, tries, &
-                     status)
+subroutine rsa_layer(x_old, r_old, nd, n_old, box, period, cylinder_radius, z_lo, z_hi, &
+                     target, law, radius, mean, std, r_lo, r_hi, keep_radius, state, max_tries, &
+                     capacity, x_new, r_new, n_new, tries, status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use, intrinsic :: iso_fortran_env, only: int64
   use pypack_rsa, only: rsa_fill => rsa_layer
   implicit none (type, external)
   integer(c_int), intent(in) :: nd, n_old, law, keep_radius, max_tries, capacity
-  real(c_double), intent(in) :: x_old(nd, n_old), r_old(n_old), box(3), z_lo, z_hi, target
+  real(c_double), intent(in) :: x_old(nd, n_old), r_old(n_old), box(3), period(3)
+  real(c_double), intent(in) :: cylinder_radius, z_lo, z_hi, target
   real(c_double), intent(in) :: radius, mean, std, r_lo, r_hi
   real(c_double), intent(inout) :: state(6)
   real(c_double), intent(out) :: x_new(nd, capacity), r_new(capacity), tries
@@ -177,13 +178,46 @@ subroutine rsa_layer(x_old, r_old, nd, n_old, box, z_lo, z_hi, target, law, radi
   integer(int64) :: words(6), count
 
   words = nint(state, int64)
-  call rsa_fill(x_old, r_old, box(1:nd - 1), z_lo, z_hi, target, law, radius, mean, std, &
-                r_lo, r_hi, keep_radius /= 0, words, max_tries, x_new, r_new, n, count, stat)
+  call rsa_fill(x_old, r_old, box(1:nd - 1), period(1:nd - 1), cylinder_radius, z_lo, z_hi, &
+                target, law, radius, mean, std, r_lo, r_hi, keep_radius /= 0, words, max_tries, &
+                x_new, r_new, n, count, stat)
   state = real(words, c_double)
   tries = real(count, c_double)
   n_new = n
   status = stat
 end subroutine rsa_layer
+
+!> Random sequential addition of the given radii, in their order (largest first, say),
+!> in the slab [z_lo, z_hi]: placed(k) = 1 when radii(k) found a place (at x_new(:, k))
+!> within max_tries tries, 0 when it was left out. Container arguments as rsa_layer.
+subroutine rsa_place(x_old, r_old, nd, n_old, box, period, cylinder_radius, z_lo, z_hi, &
+                     radii, m, state, max_tries, x_new, placed, n_new, tries, status)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use, intrinsic :: iso_fortran_env, only: int64
+  use pypack_rsa, only: rsa_place_layer => rsa_place
+  implicit none (type, external)
+  integer(c_int), intent(in) :: nd, n_old, m, max_tries
+  real(c_double), intent(in) :: x_old(nd, n_old), r_old(n_old), box(3), period(3)
+  real(c_double), intent(in) :: cylinder_radius, z_lo, z_hi, radii(m)
+  real(c_double), intent(inout) :: state(6)
+  real(c_double), intent(out) :: x_new(nd, m), tries
+  integer(c_int), intent(out) :: placed(m), n_new, status
+  !f2py intent(hide), depend(x_old) :: nd = shape(x_old, 0)
+  !f2py intent(hide), depend(x_old) :: n_old = shape(x_old, 1)
+  !f2py intent(hide), depend(radii) :: m = shape(radii, 0)
+  integer :: n, stat
+  integer(int64) :: words(6), count
+  logical :: ok(m)
+
+  words = nint(state, int64)
+  call rsa_place_layer(x_old, r_old, box(1:nd - 1), period(1:nd - 1), cylinder_radius, z_lo, &
+                       z_hi, radii, words, max_tries, x_new, ok, n, count, stat)
+  state = real(words, c_double)
+  tries = real(count, c_double)
+  placed = merge(1, 0, ok)
+  n_new = n
+  status = stat
+end subroutine rsa_place
 
 !> The status codes of the compiled core, in the order ok, nonfinite, overlap,
 !> rsa_saturated, invalid_input, unsupported, capacity, interrupted (pypack.core.Status).

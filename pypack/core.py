@@ -340,7 +340,8 @@ def rsa_layer(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: floa
     start = state.copy()
     while True:
         x_new, r_new, n_new, tries, status = _core.rsa_layer(
-            x_old=x_old, r_old=r_old, box=box, z_lo=z_lo, z_hi=z_hi, target=target, law=law,
+            x_old=x_old, r_old=r_old, box=box, period=np.zeros(3), cylinder_radius=0.0,
+            z_lo=z_lo, z_hi=z_hi, target=target, law=law,
             radius=radius, mean=mean, std=std, r_lo=lo, r_hi=hi,
             keep_radius=int(scene.layers.keep_radius), state=state,
             max_tries=scene.layers.max_tries, capacity=capacity)

@@ -39,7 +39,8 @@ def test_rsa_layer_reports_capacity_overflow() -> None:
     x_old = np.asfortranarray([[0.5], [-1e6]])
     state = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
     _, _, n_new, _, status = _core.rsa_layer(
-        x_old=x_old, r_old=np.array([0.01]), box=np.array([1.0, 0.0, 0.0]), z_lo=0.0,
+        x_old=x_old, r_old=np.array([0.01]), box=np.array([1.0, 0.0, 0.0]),
+        period=np.zeros(3), cylinder_radius=0.0, z_lo=0.0,
         z_hi=0.1, target=0.4 * 0.1, law=0, radius=0.01, mean=0.0, std=0.0, r_lo=0.0,
         r_hi=0.0, keep_radius=0, state=state, max_tries=1000, capacity=5)
     assert status == Status.CAPACITY and n_new == 5

@@ -20,7 +20,7 @@ program test_rsa
   r_old = 0.03_dp
   start = [12345_int64, 67890_int64, 13579_int64, 24680_int64, 11111_int64, 22222_int64]
   state = start
-  call rsa_layer(x_old, r_old, box, 0.1_dp, 0.25_dp, 0.25_dp * 0.5_dp * 0.4_dp * 0.15_dp, &
+  call rsa_layer(x_old, r_old, box, [0.0_dp, 0.0_dp], 0.0_dp, 0.1_dp, 0.25_dp, 0.25_dp * 0.5_dp * 0.4_dp * 0.15_dp, &
                  law_gaussian, 0.0_dp, 0.012_dp, 0.003_dp, 0.006_dp, 0.02_dp, .false., state, &
                  100000, x, r, n, tries, status)
   if (status /= status_ok .or. n < 10) call fail('layer not placed')
@@ -38,14 +38,14 @@ program test_rsa
     end do
   end do
   state = start
-  call rsa_layer(x_old, r_old, box, 0.1_dp, 0.25_dp, 0.25_dp * 0.5_dp * 0.4_dp * 0.15_dp, &
+  call rsa_layer(x_old, r_old, box, [0.0_dp, 0.0_dp], 0.0_dp, 0.1_dp, 0.25_dp, 0.25_dp * 0.5_dp * 0.4_dp * 0.15_dp, &
                  law_gaussian, 0.0_dp, 0.012_dp, 0.003_dp, 0.006_dp, 0.02_dp, .false., state, &
                  100000, x2, r2, n2, tries, status)
   if (n2 /= n .or. any(x2(:, 1:n) /= x(:, 1:n)) .or. any(r2(1:n) /= r(1:n))) &
     call fail('same state, different layer')
   ! Congruent spheres at phi0 = 0.5, beyond RSA's 0.38 in 3D: saturation, not a hang.
   state = start
-  call rsa_layer(x_old(:, 1:0), r_old(1:0), box, 0.0_dp, 0.1_dp, 0.5_dp * 0.5_dp * 0.4_dp * 0.1_dp, &
+  call rsa_layer(x_old(:, 1:0), r_old(1:0), box, [0.0_dp, 0.0_dp], 0.0_dp, 0.0_dp, 0.1_dp, 0.5_dp * 0.5_dp * 0.4_dp * 0.1_dp, &
                  law_congruent, 0.01_dp, 0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp, .false., state, 2000, &
                  x, r, n, tries, status)
   if (status /= status_rsa_saturated) call fail('no saturation status at phi0 = 0.5')
