@@ -208,6 +208,12 @@ contains
         g%lo(k) = 0.0_dp
         extent = box(k)
       end if
+      if (g%period(k) > 0.0_dp) then
+        ! A periodic axis is tiled by its period; a cell narrower than 2 r_max would
+        ! hide neighbours from the 3-cell search, so such a period is refused.
+        if (g%period(k) < cs) return
+        extent = g%period(k)
+      end if
       g%ncell(k) = max(1, int(extent / cs))
       if (g%period(k) > 0.0_dp) g%width(k) = g%period(k) / g%ncell(k)
     end do
