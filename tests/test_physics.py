@@ -3,9 +3,11 @@
 Every expected value here comes from a closed-form solution (Hertz contact, static
 Hertz overlap, sliding-to-rolling, conservation laws), from a high-accuracy ODE
 integration done in the test itself (scipy), or from a brute-force O(N^2) search, never
-from an earlier run of pypack. The model is SPEC sections 2-3: Hertz normal force
-F = (4/3) E* sqrt(r*) delta^(3/2) + d* ddelta/dt with d* = 2 xi sqrt(2 sqrt(r*) E* m*)
-delta^(1/4), walls as r* = r, m* = m, and Algorithm 2 (symplectic Euler).
+from an earlier run of pypack. The model is that of docs/model.md §2-§3: Hertz normal
+force F = (4/3) E* sqrt(r*) delta^(3/2) + d* ddelta/dt with d* = 2 xi sqrt(2 sqrt(r*) E*
+m*) delta^(1/4), walls as r* = r, m* = m, and Algorithm 2 (symplectic Euler). The runs
+share the drivers of pypack.drivers (the head-on collision, the brute-force energy and
+pair search); the expected numbers are computed here.
 """
 
 from __future__ import annotations
@@ -18,24 +20,26 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import pypack
+from pypack.drivers.checks import brute_force_pairs, total_energy
+from pypack.drivers.collision import head_on
 
-# Common material (SPEC section 5, except the damping, friction and gravity of each test).
+# Common material (docs/model.md §5, except the damping, friction and gravity of each test).
 R = 0.01              # m
 RHO = 1000.0          # kg/m^3
 YOUNG = 1.0e8         # Pa
 POISSON = 0.25
-MASS = RHO * 4.0 / 3.0 * math.pi * R**3           # sphere mass, also in 2D (SPEC 2)
+MASS = RHO * 4.0 / 3.0 * math.pi * R**3           # sphere mass, also in 2D (docs/model.md §2)
 E_PAIR = YOUNG / (2.0 * (1.0 - POISSON**2))       # E* of two equal materials
 E_WALL = E_PAIR                                   # wall of the particles' own material
 
 
 def effective_modulus(e_i: float, nu_i: float, e_j: float, nu_j: float) -> float:
-    """E* = E_i E_j / (E_j (1 - nu_i^2) + E_i (1 - nu_j^2)) (SPEC 2), written out here."""
+    """E* = E_i E_j / (E_j (1 - nu_i^2) + E_i (1 - nu_j^2)) (docs/model.md §2), written out."""
     return e_i * e_j / (e_j * (1.0 - nu_i**2) + e_i * (1.0 - nu_j**2))
 
 
 def hertz_tc(mstar: float, rstar: float, estar: float, vrel: float) -> float:
-    """SPEC eq. 23: t_c = 2.87 [(m*)^2 / (r* E*^2 v_rel)]^(1/5)."""
+    """Eq. 23 of the paper: t_c = 2.87 [(m*)^2 / (r* E*^2 v_rel)]^(1/5)."""
     return 2.87 * (mstar**2 / (rstar * estar**2 * vrel)) ** 0.2
 
 
@@ -74,31 +78,19 @@ def pair_collision(dim: int, xi: float, vrel: float, steps_per_tc: float,
                    integrator: str = "algorithm2") -> tuple[float, float, float]:
     """Head-on collision of two equal spheres along x, far from every wall.
 
-    Returns (measured contact time, restitution, Hertz t_c of eq. 23). Outside contact
-    nothing acts (no gravity, drag, friction), so the gap closes at vrel and opens at
-    the exit speed exactly; the contact time follows from the final gap:
-    t_contact = T - gap(T) / v_out - GAP0 / vrel.
+    Returns (measured contact time, restitution, Hertz t_c of eq. 23). The driver runs
+    ceil((GAP0 / vrel + 3 t_c) / dt) steps in one simulate call; outside contact nothing
+    acts, so the contact time follows from the final gap (pypack.drivers.collision).
     """
     tc = hertz_tc(MASS / 2.0, R / 2.0, E_PAIR, vrel)
     dt = tc / steps_per_tc
     scene = make_scene(dim, xi=xi, dt=dt, integrator=integrator)
-    x = np.zeros((2, dim)) + 0.5
-    x[0, 0] = 0.5 - R - GAP0 / 2.0
-    x[1, 0] = 0.5 + R + GAP0 / 2.0
-    v = np.zeros((2, dim))
-    v[0, 0] = vrel / 2.0
-    v[1, 0] = -vrel / 2.0
-    nsteps = int(math.ceil((GAP0 / vrel + 3.0 * tc) / dt))
-    state = pypack.simulate(x, v, [R, R], scene, nsteps * dt)
-    assert state.info["steps"] == nsteps
-    duration = nsteps * dt
-    vout = state.velocities[1, 0] - state.velocities[0, 0]
-    gap = state.positions[1, 0] - state.positions[0, 0] - 2.0 * R
-    assert vout > 0.0 and gap > 0.0, "the spheres must have separated"
+    c = head_on(scene, vrel, radius=R, gap=GAP0, after=3.0 * tc)
+    assert c.steps == int(math.ceil((GAP0 / vrel + 3.0 * tc) / dt))
+    assert c.separated, "the spheres must have separated"
     # the other components stay exactly zero in a head-on collision
-    assert np.all(state.velocities[:, 1:] == 0.0)
-    t_contact = duration - gap / vout - GAP0 / vrel
-    return t_contact, vout / vrel, tc
+    assert np.all(c.state.velocities[:, 1:] == 0.0)
+    return c.contact_time, c.restitution, tc
 
 
 def wall_collision(dim: int, axis: int, xi: float, vn: float, steps_per_tc: float,
@@ -107,30 +99,14 @@ def wall_collision(dim: int, axis: int, xi: float, vn: float, steps_per_tc: floa
     lateral wall x = L). Returns (contact time, restitution, eq. 23 with r* = r, m* = m)."""
     tc = hertz_tc(MASS, R, estar, vn)
     dt = tc / steps_per_tc
-    scene = make_scene(dim, xi=xi, dt=dt, **material)
-    length = scene.domain.length
-    x = np.zeros((1, dim)) + 0.5
-    v = np.zeros((1, dim))
-    if axis == dim - 1:                       # floor at 0, approach along -axis
-        x[0, axis] = R + GAP0
-        v[0, axis] = -vn
-        sign = -1.0
-    else:                                     # lateral wall at L, approach along +axis
-        x[0, axis] = length - R - GAP0
-        v[0, axis] = vn
-        sign = 1.0
-    nsteps = int(math.ceil((GAP0 / vn + 3.0 * tc) / dt))
-    state = pypack.simulate(x, v, [R], scene, nsteps * dt)
-    duration = nsteps * dt
-    vout = -sign * state.velocities[0, axis]
-    gap = (state.positions[0, axis] - R) if sign < 0 else (length - R - state.positions[0, axis])
-    assert vout > 0.0 and gap > 0.0, "the sphere must have rebounded"
-    t_contact = duration - gap / vout - GAP0 / vn
-    return t_contact, vout / vn, tc
+    c = head_on(make_scene(dim, xi=xi, dt=dt, **material), vn, radius=R, wall=axis,
+                gap=GAP0, after=3.0 * tc)
+    assert c.separated, "the sphere must have rebounded"
+    return c.contact_time, c.restitution, tc
 
 
 def restitution_reference(xi: float) -> float:
-    """Restitution of the SPEC 2 normal law by a tight-tolerance ODE integration.
+    """Restitution of the normal law of docs/model.md §2 by a tight-tolerance ODE integration.
 
     m* delta'' = -max(0, k delta^1.5 + c delta^0.25 delta'), k = (4/3) E* sqrt(r*),
     c = 2 xi sqrt(2 sqrt(r*) E* m*). Scaling delta by L and t by T with
@@ -161,7 +137,7 @@ XIS = (0.0, 0.05, 0.1, 0.2, 0.4)
 def test_pair_collision_hertz_time_and_elastic_restitution(dim: int) -> None:
     """Head-on, xi = 0: contact time within 2% of eq. 23 with m* = m/2, r* = r/2,
     E* = E / (2 (1 - nu^2)), v_rel = 1 m/s; restitution 1 within 1e-3 at dt = t_c/200.
-    2D gives the same numbers (spheres whose centres move in a plane, SPEC 2)."""
+    2D gives the same numbers (spheres whose centres move in a plane, docs/model.md §2)."""
     t_contact, e, tc = pair_collision(dim, 0.0, 1.0, 200.0)
     assert t_contact == pytest.approx(tc, rel=0.02)
     assert e == pytest.approx(1.0, abs=1e-3)
@@ -290,20 +266,6 @@ def _gas(seed: int = 1, n: int = 60, box: float = 0.15) -> tuple[np.ndarray, np.
     return np.array(pos), vel
 
 
-def _total_energy(x: np.ndarray, v: np.ndarray, box: float) -> float:
-    """Kinetic energy plus the Hertz elastic energy (8/15) E* sqrt(r*) delta^(5/2) of
-    every pair (brute force) and wall contact, computed here from the state."""
-    energy = 0.5 * MASS * float(np.sum(v**2))
-    d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
-    iu = np.triu_indices(len(x), 1)
-    delta = np.clip(2.0 * R - d[iu], 0.0, None)
-    energy += float(np.sum(8.0 / 15.0 * E_PAIR * math.sqrt(R / 2.0) * delta**2.5))
-    walls = np.concatenate([x[:, 0], x[:, 1], box - x[:, 0], box - x[:, 1], x[:, 2]])
-    delta_w = np.clip(R - walls, 0.0, None)
-    energy += float(np.sum(8.0 / 15.0 * E_WALL * math.sqrt(R) * delta_w**2.5))
-    return energy
-
-
 GAS_TC = hertz_tc(MASS / 2.0, R / 2.0, E_PAIR, 2.5)   # initially v_rel <= 2 sqrt(1.04)
 
 
@@ -312,16 +274,18 @@ def _run_gas(integrator: str, duration: float) -> tuple[float, float, pypack.Sta
     x, v = _gas(box=box)
     scene = make_scene(3, xi=0.0, mu=0.0, g=0.0, dt=GAS_TC / 50.0, length=box,
                        integrator=integrator)
-    e0 = _total_energy(x, v, box)
-    state = pypack.simulate(x, v, np.full(len(x), R), scene, duration)
-    return e0, _total_energy(state.positions, state.velocities, box), state
+    radii = np.full(len(x), R)
+    e0 = total_energy(x, v, radii, scene)
+    state = pypack.simulate(x, v, radii, scene, duration)
+    return e0, total_energy(state.positions, state.velocities, radii, scene), state
 
 
 def test_elastic_gas_conserves_energy_algorithm2() -> None:
     """60 spheres, xi = mu = 0, no gravity or drag, domain walls as the box, dt = t_c/50
-    with t_c of eq. 23 at v_rel = 2.5 m/s (initial maximum 2.04): total energy (kinetic plus Hertz
-    elastic, computed independently) drifts by less than 1e-3 relative over 0.2 s; the
-    velocities change a lot, so many collisions happened."""
+    with t_c of eq. 23 at v_rel = 2.5 m/s (initial maximum 2.04): total energy (kinetic
+    plus Hertz elastic of every pair and wall contact, by brute force from the state)
+    drifts by less than 1e-3 relative over 0.2 s; the velocities change a lot, so many
+    collisions happened."""
     x0, v0 = _gas()
     e0, e1, state = _run_gas("algorithm2", 0.2)
     assert abs(e1 - e0) / e0 < 1e-3
@@ -333,7 +297,7 @@ def test_elastic_gas_conserves_energy_algorithm2() -> None:
 
 def test_elastic_gas_forward_euler_gains_energy() -> None:
     """The same gas with forward Euler (x advanced with v(t)) at the same step gains
-    energy (SPEC 3: it gains energy in every undamped contact) and drifts more than
+    energy (docs/model.md §3: it gains energy in every undamped contact) and drifts more than
     Algorithm 2."""
     e0, e1_a2, _ = _run_gas("algorithm2", 0.05)
     e0_fe, e1_fe, _ = _run_gas("forward-euler", 0.05)
@@ -597,14 +561,7 @@ def test_central_pair_forces_conserve_angular_momentum() -> None:
 
 def _brute_pairs(x: np.ndarray, r: np.ndarray, cutoff: float, skin: float) -> set:
     """All i < j with |x_j - x_i| < max(r_i + r_j, cutoff) + skin, by O(N^2)."""
-    out = set()
-    n = len(r)
-    for i in range(n):
-        d2 = np.sum((x[i + 1:] - x[i]) ** 2, axis=1)
-        reach = np.maximum(r[i] + r[i + 1:], cutoff) + skin
-        for k in np.nonzero(d2 < reach * reach)[0]:
-            out.add((i, i + 1 + int(k)))
-    return out
+    return {(int(i), int(j)) for i, j in brute_force_pairs(x, r, cutoff, skin)}
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -1,12 +1,13 @@
 """Stability on stiff and extreme cases, and clear errors for wrong input (issue 5).
 
 Fast versions of the cases of workflows/stability/run.py. Each case must end either in a
-correct pack -- checked here, independently of the core: finite state, no particle
-through a wall, pair overlaps (brute force) below 5% of the smaller radius, the bed
-settled and H_d reached -- or in a clear error: UnstableStepError naming the Hertz step
-t_c/5 of SPEC eq. 23, RSASaturationError naming the RSA limit, ParameterError naming the
-parameter. The FORMERLY_UNCAUGHT cases were found by the stability workflow; the third
-field says what happened before the fix.
+correct pack -- checked independently of the core by pypack.drivers.checks.check_pack:
+finite state, no particle through a wall, pair overlaps (brute force) below 5% of the
+smaller radius, the bed settled, H_d reached and a jammed 2D density -- or in a clear
+error: UnstableStepError naming the Hertz step t_c/5 of eq. 23 of the paper,
+RSASaturationError naming the RSA limit, ParameterError naming the parameter. The
+FORMERLY_UNCAUGHT cases were found by the stability workflow; the third field says what
+happened before the fix.
 """
 
 from __future__ import annotations
@@ -22,7 +23,11 @@ import numpy as np
 import pytest
 
 import pypack
+from pypack.analysis.contacts import contacts_per_particle
+from pypack.drivers.checks import brute_force_pairs, pack_problems
+from pypack.drivers.collision import head_on
 from pypack.physics import hertz_step, scene_collision_time
+from pypack.scene import set_dotted
 
 #: 2D scene of the paper's material, forces and settle time: 0.2 m wide, H_d = 0.06 m,
 #: ~40 discs.
@@ -42,43 +47,15 @@ def scene(base: dict[str, Any] | None = None, **changes: Any) -> pypack.Scene:
 def scene_with(key: str, value: Any, base: dict[str, Any] | None = None) -> pypack.Scene:
     """The scene with one raw value set (bypassing nothing: Scene validates it)."""
     data = copy.deepcopy(base or SMALL)
-    node = data
-    parts = key.split(".")
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-    node[parts[-1]] = value
+    set_dotted(data, key, value)
     return pypack.Scene.from_dict(data)
-
-
-def max_pair_overlap(x: np.ndarray, r: np.ndarray) -> float:
-    """Largest (r_i + r_j - d_ij) / min(r_i, r_j) over all pairs, by brute force."""
-    d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
-    delta = (r[:, None] + r[None, :] - d) / np.minimum(r[:, None], r[None, :])
-    iu = np.triu_indices(len(r), 1)
-    return float(max(delta[iu].max(), 0.0))
 
 
 def assert_correct_pack(pack: pypack.Pack, loose_ok: bool = False,
                         at_rest: bool = True) -> None:
-    s = pack.scene
-    x, r, v = pack.positions, pack.radii, pack.velocities
-    assert np.all(np.isfinite(x)) and np.all(np.isfinite(v))
-    if pack.spins is not None:
-        assert np.all(np.isfinite(pack.spins))
-    tol = 0.05 * r
-    assert np.all(x[:, -1] - r >= -tol), "through the floor"
-    for axis, extent in enumerate(s.domain.lateral):
-        assert np.all(x[:, axis] - r >= -tol) and np.all(x[:, axis] + r <= extent + tol), \
-            "through a lateral wall"
-    assert max_pair_overlap(x, r) < 0.05
-    assert pack.info["height"] >= s.domain.height
-    mass = s.particles.density * 4.0 / 3.0 * math.pi * r**3
-    g = s.forces.gravity if s.forces.gravity > 0 else 2.0
-    ke = 0.5 * float(np.sum(mass[:, None] * v**2))
-    if at_rest:
-        assert ke / len(r) < 0.01 * float(mass.mean()) * g * 2.0 * float(r.mean()), "not settled"
-    if not loose_ok:
-        assert 0.70 < pack.phi < 0.92
+    """No failed check of pypack.drivers.checks.check_pack (phi in (0.70, 0.92) in 2D
+    unless loose_ok; the kinetic energy per particle below 1% of m g d if at_rest)."""
+    assert pack_problems(pack, loose_ok=loose_ok, at_rest=at_rest) == []
 
 
 # --------------------------------------------------------------------------------------
@@ -117,7 +94,7 @@ def test_paper_step_on_1e9_contacts_raises() -> None:
 
 
 def test_forward_euler_undamped_collision_gains_energy_at_any_step() -> None:
-    """Plain forward Euler (SPEC 3) on an undamped head-on collision: e > 1 already at
+    """Plain forward Euler (docs/model.md §3) on an undamped head-on collision: e > 1 already at
     dt = t_c/200 (e - 1 ~ 5.6 dt/t_c); Algorithm 2 keeps |e - 1| < 1e-4 there."""
     r, v = 0.01, 1.0
     mass = 1000.0 * 4 / 3 * math.pi * r**3
@@ -130,9 +107,7 @@ def test_forward_euler_undamped_collision_gains_energy_at_any_step() -> None:
             "material": {"damping": 0.0, "friction": 0.0},
             "forces": {"gravity": 0.0, "drag": 0.0},
             "dynamics": {"dt": tc / 200, "integrator": integ, "rotations": False}})
-        x = [[0.5 - r - 1e-4, 0.5], [0.5 + r + 1e-4, 0.5]]
-        st = pypack.simulate(x, [[v / 2, 0.0], [-v / 2, 0.0]], [r, r], s, 2e-4 / v + 2 * tc)
-        out[integ] = (st.velocities[1, 0] - st.velocities[0, 0]) / v
+        out[integ] = head_on(s, v, radius=r, gap=2e-4, after=2 * tc).restitution
     assert out["forward-euler"] > 1.02
     assert abs(out["algorithm2"] - 1.0) < 1e-4
 
@@ -160,9 +135,7 @@ def test_size_ratio_one_to_ten_pack_is_correct_and_grid_exact() -> None:
     assert r.max() / r.min() > 5.0
     skin = 0.2 * r.max()
     got = {(int(i), int(j)) for i, j in pypack.neighbour_pairs(x, r, skin=skin)}
-    d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
-    near = d < r[:, None] + r[None, :] + skin
-    want = {(int(i), int(j)) for i, j in zip(*np.nonzero(np.triu(near, 1)), strict=True)}
+    want = {(int(i), int(j)) for i, j in brute_force_pairs(x, r, skin=skin)}
     assert got == want and len(want) > len(r)
 
 
@@ -277,9 +250,7 @@ def test_zero_gravity_with_nearfield_attraction() -> None:
     nf = {"alpha1": 1e-5, "beta1": 2.0, "cutoff": 0.03}
     pack = pypack.generate(scene(**{"forces.gravity": 0.0, "forces.nearfield": nf}), 0)
     assert_correct_pack(pack, loose_ok=True, at_rest=False)
-    d = np.linalg.norm(pack.positions[:, None] - pack.positions[None], axis=-1)
-    touching = (d < pack.radii[:, None] + pack.radii[None, :]).sum() - len(pack.radii)
-    assert touching / len(pack.radii) > 1.0               # clustered: Z > 1
+    assert contacts_per_particle(pack.positions, pack.radii) > 1.0    # clustered: Z > 1
     with pytest.raises(pypack.ParameterError, match="forces.gravity"):
         pypack.generate(scene(**{"forces.gravity": 0.0, "forces.nearfield": nf,
                                  "dynamics.dt": "auto"}), 0)
