@@ -4,6 +4,8 @@ from . import analysis, export
 from ._version import __version__
 from .core import neighbour_pairs, simulate
 from .errors import (
+    ConfirmationRequired,
+    OutputError,
     ParameterError,
     PypackError,
     RSASaturationError,
@@ -17,7 +19,8 @@ from .scene import Scene
 from .study import open_study, run_study
 
 __all__ = [
-    "Pack", "ParameterError", "PypackError", "RSASaturationError", "RunInterrupted", "Scene", "State",
-    "UnsettledPackWarning", "UnstableStepError", "__version__", "analysis", "export", "generate",
-    "neighbour_pairs", "open_study", "run_study", "simulate",
+    "ConfirmationRequired", "OutputError", "Pack", "ParameterError", "PypackError",
+    "RSASaturationError", "RunInterrupted", "Scene", "State", "UnsettledPackWarning",
+    "UnstableStepError", "__version__", "analysis", "export", "generate", "neighbour_pairs",
+    "open_study", "run_study", "simulate",
 ]

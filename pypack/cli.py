@@ -1,20 +1,54 @@
-"""The ``pypack`` command (``pypack --help``; every command has ``--help``)."""
+"""The ``pypack`` command (``pypack --help``; every command has ``--help``).
+
+One error style: a user's error (a wrong file, a bad TOML, an option out of range, an
+output that cannot be written) prints ``pypack: error: ...`` and exits with 2, never a
+traceback (``pypack --debug COMMAND`` shows it); warnings print as ``pypack: warning:
+...``; an interrupt (Ctrl-C) prints one line, saying how to resume a study, and exits
+with 130.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+import tomllib
+import traceback
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any, NoReturn
 
 import numpy as np
 
 from ._version import __version__
-from .errors import PypackError
+from .errors import PypackError, RunInterrupted
+
+#: Exit status of a user's error and of an interrupted run (128 + SIGINT).
+EXIT_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+
+def _integer(low: int, what: str = "") -> Callable[[str], int]:
+    """An argparse type: an integer >= ``low`` (``what`` names the values, e.g.
+    ``"seeds"``; the message then reads "seeds are integers >= 0")."""
+    rule = f"{what} are integers >= {low}" if what else f"must be an integer >= {low}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low:
+            raise argparse.ArgumentTypeError(f"{rule}, got {text!r}")
+        return value
+
+    return parse
 
 
 def _cmd_pack(args: argparse.Namespace) -> int:
+    from .estimate import check_cost, estimate
     from .generate import generate
+    from .io import OutputError, check_output, pack_size_bound, same_file
     from .scene import Scene
 
     scene = Scene.from_toml(args.scene)
@@ -24,7 +58,17 @@ def _cmd_pack(args: argparse.Namespace) -> int:
         scene = scene.replace(**{"layers.stop": args.stop})
     if args.fast:
         scene = scene.fast()
-    pack = generate(scene, seed=args.seed, progress=not args.quiet, threads=args.threads)
+    if args.output and args.plot and same_file(args.output, args.plot):
+        raise OutputError(f"-o and --plot name the same file {args.output}")
+    if args.output:
+        check_output(args.output, inputs=[args.scene], size=pack_size_bound(scene))
+    if args.plot:
+        check_output(args.plot, inputs=[args.scene])
+    est = estimate(scene, args.threads, measure=None)
+    print(est, flush=True)
+    check_cost(est, yes=args.yes)
+    pack = generate(scene, seed=args.seed, progress=not args.quiet, threads=args.threads,
+                    yes=args.yes)
     info = pack.info
     dim = scene.domain.dimension
     unit = "m^2" if dim == 2 else "m^3"
@@ -47,10 +91,45 @@ def _cmd_pack(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_study(args: argparse.Namespace) -> int:
-    from .study import run_study, summary
+def _study_inputs(path: str) -> list[str]:
+    """The study TOML and every base scene it names, each checked to be a readable TOML
+    file (a syntax error is reported with its file, line and column)."""
+    from .scene import load_toml
 
-    ds = run_study(args.study, args.output, workers=args.workers, scheduler=args.scheduler,
+    data = load_toml(path, "a study TOML file")
+    root = Path(path).parent
+    bases = [data["base"]] if isinstance(data.get("base"), str) else []
+    for sweep in (data.get("sweep") or {}).values():
+        if isinstance(sweep, dict):
+            bases += [e["base"] for e in sweep.values()
+                      if isinstance(e, dict) and isinstance(e.get("base"), str)]
+    inputs = [path]
+    for base in dict.fromkeys(bases):
+        scene_path = str(root / base)
+        if Path(scene_path).is_file():
+            load_toml(scene_path, "a scene TOML file")
+        inputs.append(scene_path)
+    return inputs
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .estimate import check_cost, describe_cost, estimate
+    from .io import OutputError, check_output, pack_size_bound
+    from .study import Study, parts_dir, run_study, summary
+
+    inputs = _study_inputs(args.study)
+    study = Study.from_toml(args.study)
+    cells = study.cells()
+    parts = parts_dir(args.output)
+    if parts.exists() and not parts.is_dir():
+        raise OutputError(f"cannot write {args.output}: its part folder {parts} is a file")
+    size = 2 * study.packs * sum(pack_size_bound(c.scene) for c in cells)
+    check_output(args.output, inputs=inputs, size=size)
+    ests = [estimate(c.scene, args.threads, measure=None) for c in cells]
+    line = describe_cost(ests, packs=study.packs, workers=args.workers)
+    print(line if line.startswith("estimate") else f"estimate: {line}", flush=True)
+    check_cost(ests, packs=study.packs, workers=args.workers, yes=args.yes)
+    ds = run_study(study, args.output, workers=args.workers, scheduler=args.scheduler,
                    resume=args.resume, threads=args.threads)
     s = summary(ds)
     total = float(ds.wall_time.sum())
@@ -67,20 +146,24 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .report import write_report
-    from .study import open_study
+    from .io import open_pypack_dataset
+    from .report import check_report_folder, write_report
 
-    for path in write_report(open_study(args.study), args.output):
+    ds = open_pypack_dataset(args.study, "study")
+    out = check_report_folder(args.output, inputs=(args.study,))
+    for path in write_report(ds, out):
         print(f"wrote {path}")
     return 0
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
     from .export import SUFFIXES, export
+    from .io import check_output
     from .results import Pack
 
     pack = Pack.from_netcdf(args.pack)
     out = args.output or str(Path(args.pack).with_suffix(SUFFIXES[args.format]))
+    check_output(out, inputs=[args.pack], size=200 * pack.radii.size + 4096)
     export(pack, args.format, out)
     print(f"wrote {out} ({args.format}, {pack.radii.size} particles)")
     return 0
@@ -94,20 +177,33 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors in pypack's style: ``pypack: error: ...``, exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_ERROR, f"pypack: error: {message} (see: {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pypack",
         description="Dense random packs of spheres (3D) and discs (2D) for DEM: layers "
                     "placed by random sequential addition, each settled by gravity "
                     "(Campello & Cassares 2016).")
     parser.add_argument("--version", action="version", version=f"pypack {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the traceback of an error (give it before the command)")
     sub = parser.add_subparsers(dest="command", required=True)
+    seed = _integer(0, "seeds")
+    positive = _integer(1)
 
     p = sub.add_parser("pack", help="generate one pack from a scene TOML",
                        description="Generate one pack (Algorithm 1) and print phi, N, "
-                                   "layers, height and wall time.")
+                                   "layers, height and wall time. The cost estimate is "
+                                   "printed first; a run estimated above an hour needs --yes.")
     p.add_argument("scene", help="scene TOML file (SI units)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="random seed, an integer >= 0 "
+                                                        "(default 0)")
     p.add_argument("-o", "--output", help="write the pack to this netCDF file")
     p.add_argument("--plot", help="draw the pack into this PNG file")
     p.add_argument("--color-by", choices=("radius", "layer"), default="radius",
@@ -118,20 +214,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fast", action="store_true",
                    help="0.7 s settling per layer and dt = t_c/3.2 (about half the cost; "
                         "see README, accuracy)")
-    p.add_argument("--threads", type=int, default=1, help="OpenMP threads (default 1)")
+    p.add_argument("--threads", type=positive, default=1,
+                   help="OpenMP threads, >= 1 (default 1)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--yes", action="store_true",
+                   help="run even if the estimate is above an hour")
     p.set_defaults(func=_cmd_pack)
 
     st = sub.add_parser("study", help="run a parameter study into one netCDF ensemble",
                         description="Run every cell of a study TOML (packs per cell, sweeps) "
                                     "as independent tasks; each finished pack is written at "
-                                    "once to OUT.parts/, so an interrupted study resumes.")
+                                    "once to OUT.parts/, so an interrupted study resumes. "
+                                    "The cost estimate is printed first; a study estimated "
+                                    "above an hour needs --yes.")
     st.add_argument("study", help="study TOML file")
     st.add_argument("-o", "--output", required=True, help="the ensemble netCDF file")
-    st.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    st.add_argument("--workers", type=positive, default=1,
+                    help="local worker processes, >= 1 (default 1)")
     st.add_argument("--scheduler", help="Dask scheduler address (runs on that cluster)")
     st.add_argument("--resume", action="store_true", help="keep finished packs, run the rest")
-    st.add_argument("--threads", type=int, default=1, help="OpenMP threads per pack")
+    st.add_argument("--threads", type=positive, default=1,
+                    help="OpenMP threads per pack, >= 1 (default 1)")
+    st.add_argument("--yes", action="store_true",
+                    help="run even if the estimate is above an hour")
     st.set_defaults(func=_cmd_study)
 
     rp = sub.add_parser("report", help="markdown tables and figures of a study",
@@ -156,22 +261,55 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Measure particle-steps per second on settled 2D and 3D "
                                    "beds, per physics term, per thread count and against N.")
     b.add_argument("--quick", action="store_true", help="smaller beds, fewer steps (~30 s)")
-    b.add_argument("--repeats", type=int, default=3, help="repeats per figure (median)")
+    b.add_argument("--repeats", type=positive, default=3,
+                   help="repeats per figure (median), >= 1")
     b.set_defaults(func=_cmd_bench)
     return parser
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str,
+                  lineno: int, file: Any = None, line: str | None = None) -> None:
+    """warnings.showwarning in pypack's style: ``pypack: warning: <message>``."""
+    print(f"pypack: warning: {message}", file=sys.stderr if file is None else file, flush=True)
+
+
+def _fail(exc: BaseException, debug: bool, message: str, status: int) -> int:
+    if debug:
+        traceback.print_exception(exc)
+    print(message, file=sys.stderr, flush=True)
+    return status
+
+
+def _os_error(exc: OSError) -> str:
+    """An OSError in words: ``<file>: <cause>``."""
+    from .files import cause
+
+    name = exc.filename if exc.filename is not None else ""
+    text = cause(exc) if exc.strerror else str(exc)
+    return f"{name}: {text}" if name else text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``pypack`` command with ``argv`` (default: ``sys.argv[1:]``); returns the
+    exit status: 0, 2 for a user's error, 130 when interrupted."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except PypackError as exc:
-        print(f"pypack: error: {exc}", file=sys.stderr)
-        return 2
-    except (FileNotFoundError, IsADirectoryError) as exc:
-        print(f"pypack: error: {exc}", file=sys.stderr)
-        return 2
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        try:
+            return int(args.func(args))
+        except RunInterrupted as exc:
+            return _fail(exc, args.debug, f"pypack: {exc}", EXIT_INTERRUPTED)
+        except KeyboardInterrupt as exc:
+            where = "; nothing was written" if args.command == "pack" else ""
+            text = str(exc) or f"interrupted{where}"
+            return _fail(exc, args.debug, f"pypack: {text}", EXIT_INTERRUPTED)
+        except PypackError as exc:
+            return _fail(exc, args.debug, f"pypack: error: {exc}", EXIT_ERROR)
+        except OSError as exc:
+            return _fail(exc, args.debug, f"pypack: error: {_os_error(exc)}", EXIT_ERROR)
+        except tomllib.TOMLDecodeError as exc:   # a TOML read without pypack.scene.load_toml
+            return _fail(exc, args.debug, f"pypack: error: invalid TOML: {exc}", EXIT_ERROR)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,17 @@ class UnstableStepError(PypackError):
     """The time step is too large for the contact stiffness (the paper's eq. 23)."""
 
 
+class ConfirmationRequired(PypackError):
+    """A run is estimated to take long (above an hour); it starts only when confirmed
+    (``yes=True``, ``--yes``)."""
+
+
+class OutputError(PypackError):
+    """An output file cannot be written: its folder cannot be made, it is one of the
+    inputs, the disk is full or writing is not permitted. The message names the file
+    and the cause."""
+
+
 class RSASaturationError(PypackError):
     """Random sequential addition could not reach the requested layer density."""
 

@@ -21,6 +21,8 @@ import numpy as np
 
 from ._version import __version__
 from .errors import ParameterError
+from .files import cause, discard
+from .io import OutputError, make_folder
 
 __all__ = ["FORMATS", "SUFFIXES", "export", "to_csv", "to_lammps", "to_vtk",
            "write_lammps_data"]
@@ -42,12 +44,22 @@ def _load(pack: Any) -> Any:
 
 
 def _write_text(path: PathLike, text: str) -> Path:
-    """Write text to path through a part file renamed into place (no torn files)."""
+    """Write text to path through a part file renamed into place (no torn files); an
+    OutputError names the file and the cause, and no part file is left behind."""
     out = Path(path)
+    if out.is_dir():
+        raise OutputError(f"cannot write {out}: it is a folder; give the name of a file")
+    make_folder(out)
     part = out.with_name(out.name + ".part")
-    with open(part, "w", encoding="utf-8", newline="\n") as f:
-        f.write(text)
-    os.replace(part, out)
+    try:
+        with open(part, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+        os.replace(part, out)
+    except BaseException as exc:
+        discard(part)
+        if isinstance(exc, OSError):
+            raise OutputError(f"cannot write {out}: {cause(exc)}") from exc
+        raise
     return out
 
 

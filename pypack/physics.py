@@ -96,3 +96,70 @@ def check_step(scene: Scene, dt: float) -> None:
             f"{limit:.3g} t_c of {scene.dynamics.integrator} (t_c = {tc:.3e} s, the paper's eq. 23); "
             f'the Hertz step t_c/5 is {tc / STEPS_PER_COLLISION:.3e} s: use a smaller '
             'dynamics.dt or dt = "auto"')
+
+
+def hertz_overlap(force: float, rstar: float, estar: float) -> float:
+    """Static Hertz overlap under a normal force, m: F = (4/3) E* sqrt(r*) delta^(3/2)
+    (the paper's eq. 7 without damping, docs/model.md §2) solved for delta."""
+    return (3.0 * force / (4.0 * estar * math.sqrt(rstar))) ** (2.0 / 3.0)
+
+
+#: The static overlap under the scene's own load must stay below max_overlap / LOAD_SAFETY.
+#: The column load at full density is itself an upper bound: on 2D packs of the paper's
+#: example 5.1 with E lowered to 1e7 ... 3e5 Pa (H_d = 0.5 m, h0 = 0.05 m), the largest
+#: overlap of the finished pack, force chains included, was 0.6-0.9 of the estimate, and
+#: the largest during the run, landing layers included, 1.1 times it where the load
+#: rules (more where the impacts do, which the run itself checks).
+LOAD_SAFETY = 1.25
+
+
+def static_overlaps(scene: Scene) -> dict[str, float]:
+    """Static Hertz overlaps at the bottom of the bed, in units of the smaller radius.
+
+    The bottom particle of a column of height H_d carries about the weight of the column
+    of its cross-section at full density, F = rho g H_d pi r^2 (more than the bed's
+    weight per particle, since phi < 1; no wall friction). F uses the largest radius;
+    the overlap is that of the smallest particle, on the floor (r* = r_min, the wall's
+    E*) and under a largest one (r* = r_min r_max / (r_min + r_max), the pair's E*),
+    over r_min. For one radius delta / r does not depend on r.
+
+    Returns
+    -------
+    dict
+        ``"pair"`` and ``"wall"``: delta / r_min; ``"force"``: F, N.
+    """
+    p, m = scene.particles, scene.material
+    r_lo, r_hi = p.r_min, p.r_max
+    force = p.density * scene.forces.gravity * scene.domain.height * math.pi * r_hi**2
+    e_pair = effective_modulus(m.young, m.poisson, m.young, m.poisson)
+    e_wall = effective_modulus(m.young, m.poisson, m.wall_young or m.young,
+                               m.poisson if m.wall_poisson is None else m.wall_poisson)
+    pair = hertz_overlap(force, r_lo * r_hi / (r_lo + r_hi), e_pair) / r_lo
+    wall = hertz_overlap(force, r_lo, e_wall) / r_lo
+    return {"pair": pair, "wall": wall, "force": force}
+
+
+def check_load(scene: Scene) -> None:
+    """Raise ParameterError before a run whose own weight presses the contacts beyond
+    ``dynamics.max_overlap`` / LOAD_SAFETY (:func:`static_overlaps`): no time step can
+    fix that, only stiffer particles or a lighter load."""
+    if scene.forces.gravity <= 0.0:
+        return
+    ov = static_overlaps(scene)
+    bound = scene.dynamics.max_overlap
+    worst = "pair" if ov["pair"] >= ov["wall"] else "wall"
+    if LOAD_SAFETY * ov[worst] <= bound:
+        return
+    p = scene.particles
+    where = ("between two particles" if worst == "pair" else "against the floor")
+    young = ("material.young" if worst == "pair"
+             else "material.young (and material.wall_young)")
+    raise ParameterError(
+        f"the load is too heavy for the contact stiffness: the bottom of a {scene.domain.height:g} m "
+        f"bed carries about rho g H_d pi r^2 = {ov['force']:.3g} N per particle "
+        f"(particles.density = {p.density:g} kg/m^3, forces.gravity = "
+        f"{scene.forces.gravity:g} m/s^2), which by Hertz's law (eq. 7) presses a contact "
+        f"{where} to a static overlap of {ov[worst]:.3g} r, above dynamics.max_overlap / "
+        f"{LOAD_SAFETY:g} = {bound / LOAD_SAFETY:.3g} r (dynamics.max_overlap = {bound:g}, "
+        f"safety factor {LOAD_SAFETY:g}). A smaller time step does not help: raise {young}, "
+        "or lower the load (particles.density, forces.gravity, domain.height)")

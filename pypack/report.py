@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from .files import cause
+from .io import OutputError, check_output, open_pypack_dataset
 from .paper import BOUNDS, paper_cell
 from .scene import Scene
 
@@ -144,11 +146,43 @@ def figure_snapshots(ds: xr.Dataset, path: str | os.PathLike[str], pack: int = 0
     plt.close(fig)
 
 
-def write_report(ds: xr.Dataset, outdir: str | os.PathLike[str]) -> list[Path]:
-    """Write ``tables.md``, ``phi.png`` and ``snapshots.png`` into ``outdir``."""
+def write_report(ds: xr.Dataset | str | os.PathLike[str], outdir: str | os.PathLike[str]
+                 ) -> list[Path]:
+    """Write ``tables.md``, ``phi.png`` and ``snapshots.png`` into ``outdir``.
+
+    Parameters
+    ----------
+    ds : a study Dataset, or the path of a study netCDF file (read with
+        :func:`pypack.io.open_pypack_dataset`, which refuses a pack file or a file
+        pypack did not write)
+    outdir : the report folder, created if missing
+
+    Raises
+    ------
+    ParameterError
+        If ``ds`` is a path that is not a pypack study file.
+    OutputError
+        If ``outdir`` is a file or cannot be created or written (naming it and why).
+    """
+    if not isinstance(ds, xr.Dataset):
+        ds = open_pypack_dataset(ds, "study")
+    out = check_report_folder(outdir)
+    names = [out / "tables.md", out / "phi.png", out / "snapshots.png"]
+    try:
+        names[0].write_text(tables(ds), encoding="utf-8")
+        figure_phi(ds, names[1])
+        figure_snapshots(ds, names[2])
+    except OSError as exc:
+        raise OutputError(f"cannot write the report into {out}: {cause(exc)}") from exc
+    return names
+
+
+def check_report_folder(outdir: str | os.PathLike[str],
+                        inputs: tuple[str | os.PathLike[str], ...] = ()) -> Path:
+    """Check that the report folder ``outdir`` is (or can be made) a writable folder
+    that is not one of ``inputs``; return it. OutputError otherwise."""
     out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "tables.md").write_text(tables(ds))
-    figure_phi(ds, out / "phi.png")
-    figure_snapshots(ds, out / "snapshots.png")
-    return [out / "tables.md", out / "phi.png", out / "snapshots.png"]
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"cannot write the report into {out}: it is a file, not a folder")
+    check_output(out / "tables.md", inputs=inputs)
+    return out

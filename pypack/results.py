@@ -71,9 +71,12 @@ class Pack:
         """The pack as an xarray Dataset (schema in :mod:`pypack.io`)."""
         return io.pack_to_dataset(self)
 
-    def to_netcdf(self, path: str | os.PathLike[str]) -> None:
-        """Write the pack to a netCDF file (durably: part file, then rename)."""
-        io.write_dataset(self.to_dataset(), path)
+    def to_netcdf(self, path: str | os.PathLike[str], checksum: bool = True) -> None:
+        """Write the pack to a netCDF file (durably: part file, then rename; with
+        Fletcher-32 checksums unless ``checksum=False``). An
+        :class:`~pypack.io.OutputError` names the file and the cause if it cannot be
+        written."""
+        io.write_dataset(self.to_dataset(), path, checksum=checksum)
 
     @classmethod
     def from_dataset(cls, ds: xr.Dataset) -> Pack:
@@ -82,5 +85,12 @@ class Pack:
 
     @classmethod
     def from_netcdf(cls, path: str | os.PathLike[str]) -> Pack:
-        """Read a pack file written by :meth:`to_netcdf`."""
+        """Read a pack file written by :meth:`to_netcdf`.
+
+        Raises
+        ------
+        ParameterError
+            Naming the file if it is missing, not a netCDF file, not a pypack pack file
+            (e.g. a study ensemble) or damaged (:func:`pypack.io.open_pypack_dataset`).
+        """
         return cls(**io.read_pack_fields(path))
