@@ -11,7 +11,8 @@
 !>   until it is placed.
 !> - rsa_place places a given list of radii in the given order (the caller draws the
 !>   layer's radii first and sorts them largest first); a radius that finds no place in
-!>   max_tries tries is left out and reported, so the caller can carry it over.
+!>   max_tries tries is left out and reported, so the caller can carry it over, and so
+!>   is every later radius at least as large, without tries (the list is sorted).
 module pypack_rsa
   use, intrinsic :: iso_fortran_env, only: int64
   use pypack_kinds, only: dp, pi, status_ok, status_rsa_saturated, status_invalid_input, &
@@ -126,7 +127,7 @@ contains
 
     type(slab_grid) :: g
     integer :: nd, k, fails
-    real(dp) :: xc(3)
+    real(dp) :: xc(3), failed
 
     nd = size(x_old, 1)
     n_new = 0
@@ -143,7 +144,9 @@ contains
     call grid_init(g, x_old, r_old, box, period, cylinder_radius, z_lo, z_hi, maxval(radii), &
                    size(radii), status)
     if (status /= status_ok) return
+    failed = huge(1.0_dp)
     do k = 1, size(radii)
+      if (radii(k) >= failed) cycle        ! as large as one that found no place
       do fails = 1, max_tries
         tries = tries + 1
         call draw_centre(g, state, radii(k), xc)
@@ -154,6 +157,7 @@ contains
         call insert(g, xc(1:nd), radii(k))
         exit
       end do
+      if (.not. placed(k)) failed = radii(k)
     end do
   end subroutine rsa_place
 

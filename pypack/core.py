@@ -216,8 +216,7 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     ke_stop_from = int(np.ceil(fall / dt)) if dyn.ke_stop > 0.0 else 0
     mat, frc = scene.material, scene.forces
     nf = frc.nearfield
-    box = np.zeros(3)
-    box[: dim - 1] = scene.domain.lateral
+    box, period, cylinder_radius = container(scene)
     vfluid = np.zeros(3)
     vfluid[: len(frc.fluid_velocity)] = frc.fluid_velocity
     skin = dyn.skin * float(r.max()) if n else 1.0
@@ -231,7 +230,7 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
         steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
             progress=lambda steps: 1 if interrupted else 0,
             check_every=max(1, min(nsteps, CHECK_PARTICLE_STEPS // n)),
-            x=x, v=v, w=w, r=r, box=box, period=np.zeros(3), cylinder_radius=0.0,
+            x=x, v=v, w=w, r=r, box=box, period=period, cylinder_radius=cylinder_radius,
             density=scene.particles.density,
             young=mat.young, poisson=mat.poisson,
             young_wall=mat.wall_young or mat.young,
@@ -268,23 +267,38 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
 
 
 def neighbour_pairs(positions: Any, radii: Any, cutoff: float = 0.0,
-                    skin: float = 0.0) -> np.ndarray:
+                    skin: float = 0.0, period: Any = None) -> np.ndarray:
     """Pairs (i, j), i < j, 0-based, with |x_j - x_i| < max(r_i + r_j, cutoff) + skin.
 
     Found on the compiled core's linked-cell grid; (M, 2) int array sorted by (i, j).
+    ``period`` (one length per axis, 0 for an open axis) makes axes periodic: positions
+    are taken modulo the period and distances are minimum images; a period must be at
+    least twice max(2 r_max, cutoff) + skin.
     """
-    r = np.array(radii, dtype=np.float64).reshape(-1)
-    pos = np.asarray(positions, dtype=np.float64)
-    x = _as_columns(pos, r.size, pos.shape[1], "positions")
+    r = real_array(radii, "radii").reshape(-1)
+    pos = real_array(positions, "positions")
+    if pos.ndim != 2 or pos.shape[1] not in (2, 3):
+        raise ParameterError(f"positions must have shape (N, 2) or (N, 3), got {pos.shape}")
+    dim = pos.shape[1]
+    periods = np.zeros(3)
+    if period is not None:
+        given = real_array(period, "period").reshape(-1)
+        if given.size != dim or np.any(given < 0.0):
+            raise ParameterError(f"period must be {dim} lengths >= 0 m (0: open), got {given}")
+        periods[:dim] = given
+        pos = np.where(given > 0.0, np.mod(pos, np.where(given > 0.0, given, 1.0)), pos)
+    x = _as_columns(pos, r.size, dim, "positions")
     capacity = max(16, 8 * r.size)
     eps = max(skin, 1e-300)
     while True:
         pairs, npairs, status = _core.neighbour_pairs(x=x, r=r, cutoff=cutoff, skin=eps,
-                                                      period=np.zeros(3), capacity=capacity)
+                                                      period=periods, capacity=capacity)
         if status == Status.OK:
             break
         if status != Status.CAPACITY:
-            raise ParameterError("neighbour_pairs: radii must be > 0 m and positions 2D or 3D")
+            raise ParameterError(
+                "neighbour_pairs: radii must be > 0 m, positions 2D or 3D, and each period "
+                "at least twice max(2 r_max, cutoff) + skin")
         capacity = int(npairs)
     out = pairs[:, :npairs].T.astype(np.int64) - 1
     order = np.lexsort((out[:, 1], out[:, 0]))
@@ -308,6 +322,78 @@ def rng_state(seed: int | np.random.SeedSequence) -> np.ndarray:
     return words.astype(np.float64)
 
 
+def container(scene: Scene) -> tuple[np.ndarray, np.ndarray, float]:
+    """The container as the core takes it: (box (3,), period (3,), cylinder radius).
+
+    A box gives its lateral extents, and as periods too when ``domain.periodic``; a
+    cylinder gives its radius (box and periods zero).
+    """
+    d = scene.domain
+    box, period = np.zeros(3), np.zeros(3)
+    if d.cylinder:
+        return box, period, float(d.radius)
+    box[: d.dimension - 1] = d.lateral
+    if d.periodic:
+        period[: d.dimension - 1] = d.lateral
+    return box, period, 0.0
+
+
+def _obstacles(positions: np.ndarray, radii: np.ndarray, scene: Scene,
+               z_lo: float) -> tuple[np.ndarray, np.ndarray]:
+    """The particles already placed, as the core's RSA takes them: (dim, M) and (M,)."""
+    dim = scene.domain.dimension
+    r_old = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1)
+    x_old = np.asarray(positions, dtype=np.float64).reshape(-1, dim)
+    if r_old.size == 0:
+        # f2py rejects zero-length arrays here; one far-below particle is never an obstacle
+        # (the core only considers particles reaching above z_lo).
+        r_old = np.array([scene.particles.r_min])
+        x_old = np.zeros((1, dim))
+        if not scene.domain.cylinder:
+            x_old[0, :-1] = 0.5 * scene.particles.r_min
+        x_old[0, -1] = z_lo - 1.0e6
+    return _as_columns(x_old, r_old.size, dim, "positions"), r_old
+
+
+def layer_target(scene: Scene, z_lo: float, z_hi: float) -> float:
+    """Particle volume (disc area in 2D) a layer in [z_lo, z_hi] is filled to, m^3 (m^2):
+    ``layers.density`` times the slab's volume."""
+    return scene.layers.density * scene.domain.floor_area * (z_hi - z_lo)
+
+
+def rsa_place(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: float,
+              z_hi: float, new_radii: np.ndarray, state: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, int]:
+    """Place ``new_radii`` in their order by RSA in the slab [z_lo, z_hi] (docs/model.md §1).
+
+    Each radius gets ``layers.max_tries`` tries; those that find no place are reported
+    and not placed. ``state`` (see :func:`rng_state`) is advanced in place.
+
+    Returns
+    -------
+    (positions (K, dim) of the placed ones, m; placed (M,) bool; tries)
+    """
+    x_old, r_old = _obstacles(positions, radii, scene, z_lo)
+    box, period, cylinder_radius = container(scene)
+    new = np.ascontiguousarray(new_radii, dtype=np.float64)
+    x_new, placed, n_new, tries, status = _core.rsa_place(
+        x_old=x_old, r_old=r_old, box=box, period=period, cylinder_radius=cylinder_radius,
+        z_lo=z_lo, z_hi=z_hi, radii=new, state=state, max_tries=scene.layers.max_tries)
+    raise_for_status(int(status), scene, 0.0, 0, 0.0)
+    ok = placed.astype(bool)
+    return np.ascontiguousarray(x_new[:, ok].T), ok, int(tries)
+
+
+def saturation_message(scene: Scene, z_lo: float, z_hi: float, placed: int) -> str:
+    """Why a layer could not be filled, and what to change."""
+    sat = "0.547 (2D discs)" if scene.domain.dimension == 2 else "0.38 (3D spheres)"
+    return (f"layers.density = {scene.layers.density:g} is not reachable by random sequential "
+            f"addition: {scene.layers.max_tries} consecutive tries found no free place after "
+            f"{placed} particles; RSA saturates near {sat} in bulk, lower in a slab only "
+            f"{(z_hi - z_lo) / (2 * scene.particles.r_max):.1f} largest diameters thick "
+            "(layers.thickness) and near walls; use a lower layers.density or a thicker layer")
+
+
 def rsa_layer(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: float,
               z_hi: float, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """Random sequential addition of one layer in the slab [z_lo, z_hi] (docs/model.md §1).
@@ -321,26 +407,16 @@ def rsa_layer(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: floa
     (positions (M, dim) m, radii (M,) m, tries)
     """
     dim = scene.domain.dimension
-    r_old = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1)
-    x_old = np.asarray(positions, dtype=np.float64).reshape(-1, dim)
-    if r_old.size == 0:
-        # f2py rejects zero-length arrays here; one far-below particle is never an obstacle
-        # (the core only considers particles reaching above z_lo).
-        r_old = np.array([scene.particles.r_min])
-        x_old = np.full((1, dim), 0.5 * scene.particles.r_min)
-        x_old[0, -1] = z_lo - 1.0e6
-    x_old = _as_columns(x_old, r_old.size, dim, "positions")
-    lateral = float(np.prod(scene.domain.lateral))
-    target = scene.layers.density * lateral * (z_hi - z_lo)
+    x_old, r_old = _obstacles(positions, radii, scene, z_lo)
+    target = layer_target(scene, z_lo, z_hi)
     p = scene.particles
     capacity = int(target / float(particle_volume(p.r_min, dim))) + 16
-    box = np.zeros(3)
-    box[: dim - 1] = scene.domain.lateral
+    box, period, cylinder_radius = container(scene)
     law, radius, mean, std, lo, hi = law_arguments(p)
     start = state.copy()
     while True:
         x_new, r_new, n_new, tries, status = _core.rsa_layer(
-            x_old=x_old, r_old=r_old, box=box, period=np.zeros(3), cylinder_radius=0.0,
+            x_old=x_old, r_old=r_old, box=box, period=period, cylinder_radius=cylinder_radius,
             z_lo=z_lo, z_hi=z_hi, target=target, law=law,
             radius=radius, mean=mean, std=std, r_lo=lo, r_hi=hi,
             keep_radius=int(scene.layers.keep_radius), state=state,
@@ -350,12 +426,6 @@ def rsa_layer(positions: np.ndarray, radii: np.ndarray, scene: Scene, z_lo: floa
         state[:] = start                 # the same draws again, with room for them all
         capacity *= 2
     if status == Status.RSA_SATURATED:
-        sat = "0.547 (2D discs)" if dim == 2 else "0.38 (3D spheres)"
-        raise RSASaturationError(
-            f"layers.density = {scene.layers.density:g} is not reachable by random sequential "
-            f"addition: {scene.layers.max_tries} consecutive tries found no free place after "
-            f"{n_new} particles; RSA saturates near {sat} in bulk, lower in a slab only "
-            f"{(z_hi - z_lo) / (2 * p.r_max):.1f} largest diameters thick (layers.thickness) "
-            "and near walls; use a lower layers.density or a thicker layer")
+        raise RSASaturationError(saturation_message(scene, z_lo, z_hi, int(n_new)))
     raise_for_status(int(status), scene, 0.0, 0, 0.0)
     return np.ascontiguousarray(x_new[:, :n_new].T), r_new[:n_new].copy(), int(tries)

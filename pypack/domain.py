@@ -11,9 +11,9 @@ from .sizes import particle_volume
 
 
 def bulk_volume(scene: Scene, height: float | None = None) -> float:
-    """V = L H (2D, m^2) or B L H (3D, m^3), with H = H_d unless given."""
+    """V = L H (2D, m^2), B L H (3D box) or π R² H (cylinder, m^3), H = H_d unless given."""
     h = scene.domain.height if height is None else height
-    return float(np.prod(scene.domain.lateral)) * h
+    return scene.domain.floor_area * h
 
 
 def volume_below(vertical: np.ndarray, radii: np.ndarray, cut: float, dim: int) -> np.ndarray:
@@ -50,24 +50,37 @@ def max_height(positions: np.ndarray, radii: np.ndarray) -> float:
 def surface_height(positions: np.ndarray, radii: np.ndarray, scene: Scene) -> float:
     """Free-surface height, m (docs/model.md §1, rule "surface").
 
-    The lateral domain is cut into columns about one mean diameter wide; the height is
-    the mean over columns of the highest particle top in each column (a column with no
-    particle counts as 0), so one particle poking above the rest moves it little.
+    The floor is cut into columns about one mean diameter wide; the height is the mean
+    over columns of the highest particle top in each column (a column with no particle
+    counts as 0), so one particle poking above the rest moves it little. A cylinder's
+    disc is tiled by the square columns of its bounding square whose centres lie in it.
     """
     pos = np.asarray(positions)
     r = np.asarray(radii)
     if r.size == 0:
         return 0.0
-    dim = scene.domain.dimension
+    d = scene.domain
     width = 2.0 * float(np.mean(r))
-    lateral = scene.domain.lateral
-    counts = [max(1, int(round(extent / width))) for extent in lateral]
+    if d.cylinder:
+        lo, extents = -float(d.radius), (2.0 * float(d.radius),) * 2
+    else:
+        lo, extents = 0.0, d.lateral
+    counts = [max(1, int(round(extent / width))) for extent in extents]
     index = np.zeros(r.size, dtype=np.int64)
-    for axis, (extent, nc) in enumerate(zip(lateral, counts, strict=True)):
-        k = np.clip((pos[:, axis] / extent * nc).astype(np.int64), 0, nc - 1)
+    for axis, (extent, nc) in enumerate(zip(extents, counts, strict=True)):
+        coord = pos[:, axis] - lo
+        if d.periodic:
+            coord = np.mod(coord, extent)
+        k = np.clip((coord / extent * nc).astype(np.int64), 0, nc - 1)
         index = index * nc + k
     tops = np.zeros(int(np.prod(counts)))
-    np.maximum.at(tops, index, pos[:, dim - 1] + r)
+    np.maximum.at(tops, index, pos[:, d.dimension - 1] + r)
+    if d.cylinder:
+        centres = [lo + (np.arange(nc) + 0.5) * extent / nc
+                   for extent, nc in zip(extents, counts, strict=True)]
+        cx, cy = np.meshgrid(*centres, indexing="ij")
+        inside = (cx**2 + cy**2 <= float(d.radius) ** 2).reshape(-1)
+        return float(tops[inside].mean()) if inside.any() else float(tops.max())
     return float(tops.mean())
 
 

@@ -14,10 +14,12 @@ import numpy as np
 
 from ._version import __version__
 from .analysis.contacts import contacts_per_particle
-from .core import rng_state, rsa_layer, simulate
+from .core import rng_state, simulate
 from .domain import max_height, packing_density, surface_height
 from .errors import ParameterError, PypackError, RunInterrupted, UnsettledPackWarning
-from .physics import check_step, masses, time_step
+from .estimate import check_cost, estimate
+from .layers import LayerPlacer
+from .physics import check_load, check_step, masses, time_step
 from .results import Pack
 from .scene import Scene
 
@@ -58,7 +60,7 @@ def _progress_bar(enabled: bool, scene: Scene) -> Any:
 
 def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: bool = False,
              *, threads: int = 1, max_layers: int | None = None,
-             should_stop: Callable[[], bool] | None = None) -> Pack:
+             should_stop: Callable[[], bool] | None = None, yes: bool = False) -> Pack:
     """Generate one pack by Algorithm 1 (docs/model.md §1).
 
     Layers are added by RSA in the slab [top, top + h0], where top = max(z + r), and the
@@ -80,22 +82,41 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     should_stop : callable, optional
         Asked after every settling stage; when it returns True the run ends with
         :class:`~pypack.errors.RunInterrupted` (nothing of the unfinished pack is kept).
+    yes : bool
+        Run even when the estimated wall time is above an hour.
 
     Returns
     -------
     Pack
+
+    Raises
+    ------
+    ParameterError
+        Before anything runs, when the scene's own weight presses the contacts beyond
+        ``dynamics.max_overlap`` (:func:`pypack.physics.check_load`), or the run does not
+        fit in memory or in the compiled core's counters (:func:`pypack.estimate.check_cost`).
+    UnstableStepError
+        Before anything runs, when dt is beyond the integrator's stable fraction of the
+        Hertz collision time (:func:`pypack.physics.check_step`); or during the run.
+    ConfirmationRequired
+        When the estimated wall time is above an hour and ``yes`` is false.
     """
     dim = scene.domain.dimension
     h0, hd = scene.layers.thickness, scene.domain.height
     if max_layers is None:
         max_layers = 4 * math.ceil(hd / (h0 * scene.layers.density)) + 10
     state = rng_state(seed)
+    placer = LayerPlacer(scene, seed if isinstance(seed, np.random.SeedSequence)
+                         else np.random.SeedSequence(seed))
     dt = time_step(scene)
+    check_load(scene)
     check_step(scene, dt)
     if scene.dynamics.settle_time < dt:
         raise ParameterError(
             f"dynamics.settle_time = {scene.dynamics.settle_time:g} s is shorter than the "
             f"step dt = {dt:.3g} s: a settling stage would have no step")
+    # The speed is measured (once, cached) only when the work could take long.
+    check_cost(estimate(scene, threads, measure=None), yes=yes)
     positions = np.zeros((0, dim))
     velocities = np.zeros((0, dim))
     radii = np.zeros(0)
@@ -120,7 +141,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
                     f"the pack did not reach domain.height = {hd:g} m in {max_layers} layers "
                     f"(bed height {height:.4g} m); check layers.thickness and layers.density")
             t_layer = time.perf_counter()
-            new_x, new_r, tries = rsa_layer(positions, radii, scene, top, top + h0, state)
+            new_x, new_r, tries = placer.place(positions, radii, top, top + h0, state)
             positions = np.vstack([positions, new_x])
             velocities = np.vstack([velocities, np.zeros_like(new_x)])   # new ones at rest
             radii = np.concatenate([radii, new_r])
@@ -174,6 +195,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         "dt": dt, "seed": seed_int, "spawn_key": spawn_key, "version": __version__,
         "stop": scene.layers.stop, "threads": threads, "settled": settled,
         "ke_ratio": ke_ratio, "contacts_per_particle": contacts,
+        "placement": scene.layers.placement, "radii_not_placed": int(placer.carried.size),
     }
     layers = {k: np.asarray(v, dtype=np.float64 if k in ("height", "height_max",
                                                            "kinetic_energy", "wall_time")

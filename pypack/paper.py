@@ -99,12 +99,13 @@ def _paper_data(scene: Scene) -> dict[str, Any]:
 
     Domain, radius law, layer thickness and density, material, gravity, drag, whether a
     near-field force acts, and the time step; not the stop rule, the settling time or
-    the rotation switch (which the studies vary), nor numerical settings the paper does
-    not give (neighbour skin, wall material, ...).
+    the rotation switch (which the studies vary), nor the RSA placement rule, nor
+    numerical settings the paper does not give (neighbour skin, wall material, ...).
     """
     d, p, m, f, lay = scene.domain, scene.particles, scene.material, scene.forces, scene.layers
     data: dict[str, Any] = {
-        "domain.dimension": d.dimension, "domain.length": d.length, "domain.height": d.height,
+        "domain.dimension": d.dimension, "domain.shape": d.shape, "domain.periodic": d.periodic,
+        "domain.length": d.length, "domain.height": d.height,
         "particles.distribution": p.distribution, "particles.density": p.density,
         "layers.thickness": lay.thickness, "layers.density": lay.density,
         "material.young": m.young, "material.poisson": m.poisson,

@@ -12,7 +12,6 @@ Each field carries its range, choices, type, units and a one-line ``doc`` as met
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -22,252 +21,291 @@ from typing import Any, ClassVar
 import tomli_w
 
 from .errors import ParameterError
+from .fields import Section, spec
+from .files import load_toml as load_toml  # re-exported: the TOML loader of pypack
+from .files import read_toml as read_toml
+from .sizes import size_law
 
-INF = math.inf
-
-
-def _spec(default: Any, lo: float = -INF, hi: float = INF, *, lo_open: bool = False,
-          hi_open: bool = False, choices: tuple[Any, ...] | None = None, units: str = "",
-          kind: type | tuple[type, ...] = float, doc: str = "", default_doc: str = "",
-          range_doc: str = "") -> Any:
-    """A dataclass field with its allowed range, choices, type and units as metadata.
-
-    ``doc`` (what the key means), ``default_doc`` (the default in words, where the value
-    alone says too little, e.g. "required") and ``range_doc`` (the allowed values in words,
-    where a cross-field check narrows them) are read only by the key reference.
-    """
-    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open,
-            "choices": choices, "units": units, "kind": kind, "doc": doc,
-            "default_doc": default_doc, "range_doc": range_doc}
-    return field(default=default, metadata=meta)
-
-
-def _range_text(meta: dict[str, Any]) -> str:
-    if meta["choices"] is not None:
-        return "one of " + ", ".join(repr(c) for c in meta["choices"])
-    lo, hi = meta["lo"], meta["hi"]
-    left = "(" if meta["lo_open"] or lo == -INF else "["
-    right = ")" if meta["hi_open"] or hi == INF else "]"
-    text = f"{left}{lo:g}, {hi:g}{right}"
-    return text + (f" {meta['units']}" if meta["units"] else "")
-
-
-def _check_value(key: str, value: Any, meta: dict[str, Any]) -> Any:
-    """Coerce and check one value; return it or raise ParameterError."""
-    kind = meta["kind"]
-    kinds = kind if isinstance(kind, tuple) else (kind,)
-    if value is None and type(None) in kinds:
-        return None
-    if isinstance(value, str) and str in kinds:
-        if meta["choices"] is not None and value not in meta["choices"]:
-            raise ParameterError(f"{key} = {value!r} is not allowed; use {_range_text(meta)}")
-        return value
-    if isinstance(value, bool):
-        if bool in kinds:
-            return value
-        raise ParameterError(f"{key} must be a number, got the boolean {value!r}")
-    if bool in kinds and kinds == (bool,):
-        raise ParameterError(f"{key} must be true or false, got {value!r}")
-    if int in kinds and float not in kinds:
-        if not isinstance(value, int):
-            raise ParameterError(f"{key} must be an integer, got {value!r}")
-    elif float in kinds:
-        if not isinstance(value, int | float):
-            allowed = _range_text(meta)
-            raise ParameterError(f"{key} must be a number in {allowed}, got {value!r}")
-        value = float(value)
-    elif str in kinds and not isinstance(value, str):
-        raise ParameterError(f"{key} must be a string, got {value!r}")
-    if isinstance(value, int | float) and not isinstance(value, bool):
-        if meta["choices"] is not None:
-            if value not in meta["choices"]:
-                raise ParameterError(f"{key} = {value!r} is not allowed; use {_range_text(meta)}")
-            return value
-        if not math.isfinite(value):
-            raise ParameterError(f"{key} = {value!r} must be a finite number; allowed "
-                                 f"{_range_text(meta)}")
-        lo, hi = meta["lo"], meta["hi"]
-        bad = (value < lo or value > hi
-               or (meta["lo_open"] and value == lo) or (meta["hi_open"] and value == hi))
-        if bad:
-            raise ParameterError(f"{key} = {value!r} is out of range; allowed {_range_text(meta)}")
-    return value
-
-
-class _Section:
-    """Validation shared by every section: each field checked against its metadata."""
-
-    _name = ""
-    #: Checks across keys of the section, in words (for the key reference).
-    _rules: ClassVar[tuple[str, ...]] = ()
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            if "kind" not in f.metadata:
-                continue
-            value = _check_value(f"{self._name}.{f.name}", getattr(self, f.name), f.metadata)
-            object.__setattr__(self, f.name, value)
-        self._check()
-
-    def _check(self) -> None:
-        """Cross-field checks of the section (overridden where needed)."""
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Any:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ParameterError(
-                f"unknown key {cls._name}.{unknown[0]}; allowed keys in [{cls._name}]: "
-                + ", ".join(sorted(names)))
-        return cls(**data)
-
-    def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, _Section):
-                out[f.name] = value.to_dict()
-            elif value is not None:
-                out[f.name] = list(value) if isinstance(value, tuple) else value
-        return out
+#: Largest r_max / r_min a scene may ask for (see Particles).
+MAX_SIZE_RATIO = 30.0
+#: Smallest periodic length, in largest radii: contact cells 2 r_max + skin wide must
+#: fit twice, so that the minimum image is the only image in reach.
+PERIODIC_MIN_RADII = 6.0
 
 
 @dataclass(frozen=True)
-class Domain(_Section):
-    """Bulk domain: a 2D rectangle (length L by height) or a 3D brick (L x B x height).
+class Domain(Section):
+    """The container: a 2D rectangle or 3D brick (``shape = "box"``), or a vertical 3D
+    cylinder (``shape = "cylinder"``), with a rigid floor and no lid.
 
-    Rigid walls at x = 0, x = L (and y = 0, y = B in 3D) and a rigid floor; no lid.
+    A box has rigid walls at x = 0, x = L (and y = 0, y = B in 3D), or, with
+    ``periodic = true``, periodic lateral axes instead (periods L and B). A cylinder's
+    axis is vertical through x = y = 0 and its curved wall at distance R from it.
     Gravity points along -y in 2D and -z in 3D.
     """
 
     _name = "domain"
-    _rules = ("`domain.width` is required in 3D and not allowed in 2D.",)
-    dimension: int = _spec(
+    _rules = ("`domain.width` is required in a 3D box and not allowed in 2D.",
+              "`domain.length` is required in a box; a cylinder takes `domain.radius` "
+              "instead (3D only), and neither `length` nor `width`.",
+              "`domain.periodic` is for boxes only.")
+    dimension: int = spec(
         None, choices=(2, 3), kind=int, default_doc="required",
         doc="Space dimension: 2 (discs in a rectangle, gravity along −y) or 3 (spheres in "
-            "a brick, gravity along −z).")
-    length: float = _spec(
-        None, 0.0, lo_open=True, units="m", default_doc="required",
-        doc="L, extent along x; walls at x = 0 and x = L.")
-    height: float = _spec(
+            "a brick or a cylinder, gravity along −z).")
+    height: float = spec(
         None, 0.0, lo_open=True, units="m", default_doc="required",
         doc="H_d, the desired pack height: layers are added until the bed height reaches "
             "it, and φ counts the particle volume below it (eq. 22).")
-    width: float | None = _spec(
+    shape: str = spec(
+        "box", choices=("box", "cylinder"), kind=str,
+        doc="The container: `box` (a rectangle in 2D, a brick in 3D) or `cylinder` (3D, "
+            "axis vertical through x = y = 0).")
+    length: float | None = spec(
         None, 0.0, lo_open=True, units="m", kind=(float, type(None)),
-        default_doc="required in 3D",
-        doc="B, extent along y (3D only); walls at y = 0 and y = B.")
+        default_doc="required in a box",
+        doc="L, extent along x; walls at x = 0 and x = L, or the period along x.")
+    width: float | None = spec(
+        None, 0.0, lo_open=True, units="m", kind=(float, type(None)),
+        default_doc="required in a 3D box",
+        doc="B, extent along y (3D box only); walls at y = 0 and y = B, or the period "
+            "along y.")
+    radius: float | None = spec(
+        None, 0.0, lo_open=True, units="m", kind=(float, type(None)),
+        default_doc="required in a cylinder",
+        doc="R, the cylinder's inner radius (cylinder only).")
+    periodic: bool = spec(
+        False, kind=bool,
+        doc="Box only: the lateral axes (x in 2D; x and y in 3D) are periodic, with no side "
+            "walls; the floor stays.")
 
     def __post_init__(self) -> None:
-        for name in ("dimension", "length", "height"):
+        for name in ("dimension", "height"):
             if getattr(self, name) is None:
                 raise ParameterError(f"domain.{name} is required")
         super().__post_init__()
 
     def _check(self) -> None:
+        if self.shape == "cylinder":
+            if self.dimension != 3:
+                raise ParameterError('domain.shape = "cylinder" is for 3D scenes only '
+                                     "(domain.dimension = 3)")
+            if self.radius is None:
+                raise ParameterError("domain.radius is required in a cylinder (R, m)")
+            for name in ("length", "width"):
+                if getattr(self, name) is not None:
+                    raise ParameterError(f"domain.{name} is for boxes; a cylinder takes "
+                                         "domain.radius only")
+            if self.periodic:
+                raise ParameterError("domain.periodic is for boxes only")
+            return
+        if self.radius is not None:
+            raise ParameterError('domain.radius is for domain.shape = "cylinder" only')
+        if self.length is None:
+            raise ParameterError("domain.length is required in a box (L, the extent along x, m)")
         if self.dimension == 3 and self.width is None:
             raise ParameterError("domain.width is required in 3D (B, the extent along y, m)")
         if self.dimension == 2 and self.width is not None:
             raise ParameterError("domain.width is for 3D scenes only; remove it in 2D")
 
     @property
+    def cylinder(self) -> bool:
+        """True for a cylindrical container."""
+        return self.shape == "cylinder"
+
+    @property
     def lateral(self) -> tuple[float, ...]:
-        """Lateral extents (L,) in 2D, (L, B) in 3D, m."""
-        return (self.length,) if self.dimension == 2 else (self.length, float(self.width))
+        """Lateral extents of a box, (L,) in 2D, (L, B) in 3D, m (walls at 0 and at each
+        extent, or the periods); a cylinder has none (see :attr:`floor_area`)."""
+        if self.cylinder:
+            raise ParameterError("a cylinder has no lateral extents (L, B); use its "
+                                 "domain.radius")
+        return (float(self.length),) if self.dimension == 2 else (float(self.length),
+                                                                  float(self.width))
+
+    @property
+    def floor_area(self) -> float:
+        """The floor's length L (2D, m), area L B (3D box, m^2) or π R² (cylinder, m^2)."""
+        if self.cylinder:
+            return math.pi * float(self.radius) ** 2
+        return float(math.prod(self.lateral))
+
+    @property
+    def narrowest(self) -> float:
+        """The smallest lateral size, m: min(L, B), or 2 R for a cylinder."""
+        return 2.0 * float(self.radius) if self.cylinder else min(self.lateral)
 
 
 @dataclass(frozen=True)
-class Particles(_Section):
-    """Radius law and particle density."""
+class Particles(Section):
+    """Radius law and particle density (docs/model.md §1)."""
 
     _name = "particles"
-    _rules = ("With `gaussian`: `particles.min` ≤ `particles.mean` ≤ `particles.max`.",)
-    distribution: str = _spec(
-        "congruent", choices=("congruent", "gaussian"), kind=str,
-        doc="Radius law: one radius for every particle (`congruent`) or a Gaussian "
-            "truncated to [`min`, `max`] (`gaussian`).")
-    radius: float = _spec(0.01, 0.0, lo_open=True, units="m",
+    _rules = ("With `gaussian`: `particles.min` ≤ `particles.mean` ≤ `particles.max`; with "
+              "`lognormal` and `uniform`: `particles.min` ≤ `particles.max`.",
+              "With `discrete`: `radii` and `fractions` of the same length, fractions "
+              "summing to 1.",
+              "With `table`: `diameters` strictly increasing, `passing` of the same length, "
+              "non-decreasing from 0 to 1.",
+              "The largest radius is at most 30 times the smallest (r_max / r_min ≤ 30).")
+    distribution: str = spec(
+        "congruent", choices=("congruent", "gaussian", "lognormal", "uniform", "discrete",
+                              "table"), kind=str,
+        doc="Radius law: `congruent` (one radius), `gaussian` (normal, truncated to [`min`, "
+            "`max`]), `lognormal` (ln r normal, truncated), `uniform` (by number on [`min`, "
+            "`max`]), `discrete` (a mixture of `radii`) or `table` (a sieve curve).")
+    radius: float = spec(0.01, 0.0, lo_open=True, units="m",
                           doc="The radius of every particle (`congruent` only).")
-    mean: float = _spec(0.01, 0.0, lo_open=True, units="m",
+    mean: float = spec(0.01, 0.0, lo_open=True, units="m",
                         doc="r_m, mean of the Gaussian before truncation (`gaussian` only).")
-    std: float = _spec(0.001, 0.0, units="m",
+    std: float = spec(0.001, 0.0, units="m",
                        doc="σ_r, standard deviation of the Gaussian before truncation "
                            "(`gaussian` only).")
-    min: float = _spec(0.007, 0.0, lo_open=True, units="m",
-                       doc="Smallest radius: lower truncation of the Gaussian "
-                           "(`gaussian` only).")
-    max: float = _spec(0.013, 0.0, lo_open=True, units="m",
-                       doc="Largest radius: upper truncation of the Gaussian "
-                           "(`gaussian` only).")
-    density: float = _spec(1000.0, 0.0, lo_open=True, units="kg/m^3",
+    median: float = spec(0.01, 0.0, lo_open=True, units="m",
+                          doc="The median radius before truncation (`lognormal` only).")
+    sigma: float = spec(0.2, 0.0,
+                         doc="Standard deviation of ln r before truncation (`lognormal` "
+                             "only).")
+    min: float = spec(0.007, 0.0, lo_open=True, units="m",
+                       doc="Smallest radius: lower truncation (`gaussian`, `lognormal`) or "
+                           "lower bound (`uniform`).")
+    max: float = spec(0.013, 0.0, lo_open=True, units="m",
+                       doc="Largest radius: upper truncation (`gaussian`, `lognormal`) or "
+                           "upper bound (`uniform`).")
+    radii: tuple[float, ...] | None = spec(
+        None, 0.0, lo_open=True, units="m", kind=(list, type(None)),
+        default_doc="required for `discrete`",
+        doc="The radii of a mixture (`discrete` only).")
+    fractions: tuple[float, ...] | None = spec(
+        None, 0.0, 1.0, kind=(list, type(None)), default_doc="required for `discrete`",
+        doc="The share of each radius, by `basis`, summing to 1 (`discrete` only).")
+    basis: str = spec(
+        "number", choices=("number", "volume"), kind=str,
+        doc="What `fractions` count: particles (`number`) or particle volume (`volume`; "
+            "for one density the mass) (`discrete` only).")
+    diameters: tuple[float, ...] | None = spec(
+        None, 0.0, lo_open=True, units="m", kind=(list, type(None)),
+        default_doc="required for `table`",
+        doc="Sieve apertures, strictly increasing (`table` only); within each class the "
+            "diameters are spread uniformly in log d.")
+    passing: tuple[float, ...] | None = spec(
+        None, 0.0, 1.0, kind=(list, type(None)), default_doc="required for `table`",
+        doc="Cumulative mass fraction passing each aperture, from 0 to 1, non-decreasing "
+            "(`table` only).")
+    density: float = spec(1000.0, 0.0, lo_open=True, units="kg/m^3",
                            doc="ρ, mass density: mass ρ(4/3)πr³ and inertia (2/5)mr², "
                                "also in 2D.")
 
     def _check(self) -> None:
-        if self.distribution == "gaussian":
-            if self.min > self.max:
-                raise ParameterError(
-                    f"particles.min = {self.min:g} m must not exceed particles.max = {self.max:g} m")
-            if not self.min <= self.mean <= self.max:
-                raise ParameterError(
-                    f"particles.mean = {self.mean:g} m must lie in [particles.min, particles.max]"
-                    f" = [{self.min:g}, {self.max:g}] m")
+        kind = self.distribution
+        if kind in ("gaussian", "lognormal", "uniform") and self.min > self.max:
+            raise ParameterError(
+                f"particles.min = {self.min:g} m must not exceed particles.max = {self.max:g} m")
+        if kind == "gaussian" and not self.min <= self.mean <= self.max:
+            raise ParameterError(
+                f"particles.mean = {self.mean:g} m must lie in [particles.min, particles.max]"
+                f" = [{self.min:g}, {self.max:g}] m")
+        if kind == "discrete":
+            self._check_discrete()
+        if kind == "table":
+            self._check_table()
+        ratio = self.r_max / self.r_min
+        if ratio > MAX_SIZE_RATIO:
+            raise ParameterError(
+                f"[particles]: the largest radius {self.r_max:g} m is {ratio:.3g} times the "
+                f"smallest {self.r_min:g} m, beyond {MAX_SIZE_RATIO:g}: the time step t_c/5 "
+                "follows the smallest particle while the contact cells (2 r_max wide) fill "
+                f"with up to ~{ratio**3:.3g} small ones each; narrow the law")
+
+    def _check_discrete(self) -> None:
+        if self.radii is None or self.fractions is None:
+            raise ParameterError('particles.distribution = "discrete" needs particles.radii '
+                                 "(m) and particles.fractions")
+        if len(self.radii) != len(self.fractions):
+            raise ParameterError(
+                f"particles.radii has {len(self.radii)} entries but particles.fractions has "
+                f"{len(self.fractions)}: give one fraction per radius")
+        if abs(sum(self.fractions) - 1.0) > 1e-6:
+            raise ParameterError(f"particles.fractions must sum to 1, got "
+                                 f"{sum(self.fractions):.9g}")
+
+    def _check_table(self) -> None:
+        d, q = self.diameters, self.passing
+        if d is None or q is None:
+            raise ParameterError('particles.distribution = "table" needs particles.diameters'
+                                 " (m) and particles.passing")
+        if len(d) < 2 or len(d) != len(q):
+            raise ParameterError(
+                f"particles.diameters ({len(d)} entries) and particles.passing ({len(q)}) "
+                "must have the same length, at least 2")
+        if any(b <= a for a, b in zip(d, d[1:], strict=False)):
+            raise ParameterError(f"particles.diameters must increase strictly, got {list(d)}")
+        if any(b < a for a, b in zip(q, q[1:], strict=False)):
+            raise ParameterError(f"particles.passing must not decrease, got {list(q)}")
+        if q[0] != 0.0 or abs(q[-1] - 1.0) > 1e-9:
+            raise ParameterError(
+                f"particles.passing must rise from 0 at the first aperture to 1 at the last, "
+                f"got {q[0]:g} ... {q[-1]:g}")
+
+    @property
+    def law(self) -> Any:
+        """The radius law as a :class:`pypack.sizes.SizeLaw` (draws radii, its CDF)."""
+        return size_law(self)
 
     @property
     def r_min(self) -> float:
         """Smallest possible radius, m."""
-        return self.radius if self.distribution == "congruent" else self.min
+        return self.radius if self.distribution == "congruent" else float(self.law.r_min)
 
     @property
     def r_max(self) -> float:
         """Largest possible radius, m."""
-        return self.radius if self.distribution == "congruent" else self.max
+        return self.radius if self.distribution == "congruent" else float(self.law.r_max)
 
 
 @dataclass(frozen=True)
-class Material(_Section):
+class Material(Section):
     """Contact material (docs/model.md §2). Wall values default to the particles' own."""
 
     _name = "material"
-    young: float = _spec(1.0e8, 0.0, lo_open=True, units="Pa",
+    young: float = spec(1.0e8, 0.0, lo_open=True, units="Pa",
                          doc="E, Young's modulus of the particles (eq. 8).")
-    poisson: float = _spec(0.25, -1.0, 0.5, lo_open=True, hi_open=True,
+    poisson: float = spec(0.25, -1.0, 0.5, lo_open=True, hi_open=True,
                            doc="ν, Poisson's ratio of the particles (eq. 8).")
-    damping: float = _spec(0.1, 0.0, 1.0,
+    damping: float = spec(0.1, 0.0, 1.0,
                            doc="ξ, damping ratio of the normal contact (Wellmann–Wriggers, "
                                "eq. 10).")
-    friction: float = _spec(0.2, 0.0,
+    friction: float = spec(0.2, 0.0,
                             doc="μ_d, dynamic (sliding) friction coefficient between "
                                 "particles (eq. 12); 0 turns friction off.")
-    wall_young: float | None = _spec(None, 0.0, lo_open=True, units="Pa",
+    wall_young: float | None = spec(None, 0.0, lo_open=True, units="Pa",
                                      kind=(float, type(None)), default_doc="`material.young`",
                                      doc="E of the walls.")
-    wall_poisson: float | None = _spec(None, -1.0, 0.5, lo_open=True, hi_open=True,
+    wall_poisson: float | None = spec(None, -1.0, 0.5, lo_open=True, hi_open=True,
                                        kind=(float, type(None)), default_doc="`material.poisson`",
                                        doc="ν of the walls.")
-    wall_friction: float | None = _spec(None, 0.0, kind=(float, type(None)),
+    wall_friction: float | None = spec(None, 0.0, kind=(float, type(None)),
                                         default_doc="`material.friction`",
                                         doc="μ_d between a particle and a wall; 0 turns "
                                             "wall friction off.")
 
 
 @dataclass(frozen=True)
-class NearField(_Section):
+class NearField(Section):
     """Near-field force of the paper's eq. 5: (alpha1 d^-beta1 - alpha2 d^-beta2) along
     n_ij, the unit vector from i to j (docs/model.md §2)."""
 
     _name = "forces.nearfield"
     _rules = ("`forces.nearfield.cutoff` must be > 0 when `alpha1` or `alpha2` is not 0.",)
-    alpha1: float = _spec(0.0, units="N m^beta1",
+    alpha1: float = spec(0.0, units="N m^beta1",
                           doc="α1 of eq. 5: the term α1 d^−β1 along n_ij, towards the other "
                               "particle (attractive for α1 > 0); d is the centre distance.")
-    beta1: float = _spec(0.0, 0.0, doc="β1 of eq. 5, exponent of the α1 term.")
-    alpha2: float = _spec(0.0, units="N m^beta2",
+    beta1: float = spec(0.0, 0.0, doc="β1 of eq. 5, exponent of the α1 term.")
+    alpha2: float = spec(0.0, units="N m^beta2",
                           doc="α2 of eq. 5: the term −α2 d^−β2 along n_ij (repulsive for "
                               "α2 > 0).")
-    beta2: float = _spec(0.0, 0.0, doc="β2 of eq. 5, exponent of the α2 term.")
-    cutoff: float = _spec(0.0, 0.0, units="m",
+    beta2: float = spec(0.0, 0.0, doc="β2 of eq. 5, exponent of the α2 term.")
+    cutoff: float = spec(0.0, 0.0, units="m",
                           doc="Centre distance from which on the near-field force is zero; "
                               "without one the force would cost O(N²).")
 
@@ -283,16 +321,16 @@ class NearField(_Section):
 
 
 @dataclass(frozen=True)
-class Forces(_Section):
+class Forces(Section):
     """Body and field forces: gravity (the jamming force), drag, near-field."""
 
     _name = "forces"
     _rules = ("`forces.fluid_velocity` has 2 components (x, y) in 2D, or 3 whose last is 0; "
               "3 components (x, y, z) in 3D.",)
-    gravity: float = _spec(2.0, 0.0, units="m/s^2",
+    gravity: float = spec(2.0, 0.0, units="m/s^2",
                            doc="g, magnitude of gravity, the jamming force (along −y in 2D, "
                                "−z in 3D).")
-    drag: float = _spec(0.005, 0.0, units="N s/m",
+    drag: float = spec(0.005, 0.0, units="N s/m",
                         doc="c_fluid of eq. 4: drag force −c_fluid (v − v_fluid) on every "
                             "particle.")
     fluid_velocity: tuple[float, ...] = field(
@@ -319,61 +357,67 @@ class Forces(_Section):
 
 
 @dataclass(frozen=True)
-class Layers(_Section):
+class Layers(Section):
     """Layer-by-layer growth, Algorithm 1 (docs/model.md §1)."""
 
     _name = "layers"
-    thickness: float = _spec(0.1, 0.0, lo_open=True, units="m",
+    thickness: float = spec(0.1, 0.0, lo_open=True, units="m",
                              doc="h0, thickness of the slab each new layer is placed in by "
                                  "RSA, above the highest particle top.")
-    density: float = _spec(0.4, 0.0, 1.0, lo_open=True, hi_open=True,
+    density: float = spec(0.4, 0.0, 1.0, lo_open=True, hi_open=True,
                            doc="φ0, the fraction of the slab RSA fills with particle volume "
                                "(disc area in 2D); RSA saturates near 0.547 (2D) and 0.38 "
                                "(3D), lower in thin slabs.")
-    stop: str = _spec("surface", choices=("surface", "max"), kind=str,
+    stop: str = spec("surface", choices=("surface", "max"), kind=str,
                       doc="Bed height of the stop test: the mean of the column tops "
                           "(`surface`) or max(z + r) (`max`).")
-    max_tries: int = _spec(200_000, 1, kind=int,
+    max_tries: int = spec(200_000, 1, kind=int,
                            doc="Consecutive failed RSA tries before `RSASaturationError`.")
     #: False (the paper's Algorithm 1): each RSA try draws a new radius, so near
     #: saturation the placed radii lean small. True: a drawn radius is retried until placed
     #: (the exact size law), which can saturate in a slab only a few large diameters thick.
-    keep_radius: bool = _spec(False, kind=bool,
-                              doc="false: every RSA try draws a new radius (placed radii "
-                                  "lean small near saturation); true: a drawn radius is "
-                                  "retried until placed (the exact size law).")
+    keep_radius: bool = spec(False, kind=bool,
+                              doc="With `placement = \"per-try\"`: false, every RSA try draws "
+                                  "a new radius (placed radii lean small near saturation); "
+                                  "true, a drawn radius is retried until placed.")
+    placement: str = spec(
+        "law", choices=("law", "per-try"), kind=str,
+        doc="How RSA chooses radii (docs/model.md §1): `law` draws each layer's radii "
+            "first, places them largest first and carries what finds no place into the "
+            "next layer, so the pack follows the size law; `per-try` draws a radius on "
+            "every try, the paper's literal reading (`congruent` and `gaussian` only).")
 
 
 @dataclass(frozen=True)
-class Dynamics(_Section):
+class Dynamics(Section):
     """Time integration, Algorithm 2 (docs/model.md §3)."""
 
     _name = "dynamics"
     _rules = ("`dynamics.dt` must not exceed `dynamics.settle_time`.",)
-    rotations: bool = _spec(True, kind=bool,
+    rotations: bool = spec(True, kind=bool,
                             doc="Integrate the spins and the friction moments (true) or keep "
                                 "ω = 0 (false).")
-    dt: float | str = _spec(1.0e-4, 0.0, lo_open=True, units="s", kind=(float, str),
+    dt: float | str = spec(1.0e-4, 0.0, lo_open=True, units="s", kind=(float, str),
                             range_doc='(0, inf) or `"auto"`',
                             doc='Δt, or "auto": t_c/5 of eq. 23 for the smallest particles '
                                 "at v_rel = √(2 g h0), or the drag time m/c_fluid where "
                                 "shorter.")
-    settle_time: float = _spec(1.0, 0.0, lo_open=True, units="s",
+    settle_time: float = spec(1.0, 0.0, lo_open=True, units="s",
                                doc="Simulated settling time after each new layer.")
-    theta: float = _spec(0.0, 0.0, 1.0, range_doc="0 (θ > 0 is refused)",
+    theta: float = spec(0.0, 0.0, 1.0, range_doc="0 (θ > 0 is refused)",
                          doc="θ of the trapezoidal rule (eqs. 17–21); only θ = 0, the "
                              "explicit scheme, is implemented.")
-    integrator: str = _spec("algorithm2", choices=("algorithm2", "forward-euler"), kind=str,
+    integrator: str = spec("algorithm2", choices=("algorithm2", "forward-euler"), kind=str,
                             doc="θ = 0 scheme: x advanced with v(t+Δt) (`algorithm2`, the "
                                 "paper's Algorithm 2) or with v(t) (`forward-euler`).")
-    skin: float = _spec(0.2, 0.0, 10.0, lo_open=True,
+    skin: float = spec(0.2, 0.0, 10.0, lo_open=True,
                         doc="Verlet skin of the neighbour list in units of the largest "
                             "radius; the list is rebuilt when a particle has moved half "
                             "of it.")
-    max_overlap: float = _spec(0.1, 0.0, 1.0, lo_open=True,
+    max_overlap: float = spec(0.1, 0.0, 1.0, lo_open=True,
                                doc="Largest overlap δ / min(r_i, r_j) (δ / r_i at a wall) "
                                    "before the run stops with `UnstableStepError`.")
-    ke_stop: float = _spec(0.0, 0.0, units="J",
+    ke_stop: float = spec(0.0, 0.0, units="J",
                            doc="End a settling stage early once the kinetic energy per "
                                "particle is below this (0: off); tested every 100 steps "
                                "after the layer's fall time √(2 h0 / g).")
@@ -391,7 +435,7 @@ class Dynamics(_Section):
                 "(explicit) is available")
 
 
-_SECTIONS: dict[str, type[_Section]] = {
+_SECTIONS: dict[str, type[Section]] = {
     "domain": Domain, "particles": Particles, "material": Material,
     "forces": Forces, "layers": Layers, "dynamics": Dynamics,
 }
@@ -404,7 +448,10 @@ class Scene:
     #: Checks across sections, in words (for the key reference); r_max and r_min are
     #: ``particles.radius`` (congruent) or ``particles.max`` and ``particles.min``.
     _rules: ClassVar[tuple[str, ...]] = (
-        "`domain.length` (and `domain.width` in 3D) ≥ 2 r_max, one largest diameter.",
+        "`domain.length` (and `domain.width` in 3D), or 2 `domain.radius`, ≥ 2 r_max, one "
+        "largest diameter; a periodic axis needs ≥ 6 r_max (the minimum image of the "
+        "contact cells).",
+        '`layers.placement = "per-try"` only with the `congruent` and `gaussian` laws.',
         "`domain.height` ≥ 2 r_min, one smallest diameter.",
         "`layers.thickness` ≥ 2 r_max.",
     )
@@ -422,10 +469,23 @@ class Scene:
         if len(fv) == 3 and d == 2 and fv[2] != 0.0:
             raise ParameterError("forces.fluid_velocity has 2 components in 2D")
         r_max = self.particles.r_max
-        if min(self.domain.lateral) < 2.0 * r_max:
+        across = self.domain.narrowest
+        if across < 2.0 * r_max:
             raise ParameterError(
-                f"the domain ({min(self.domain.lateral):g} m across) is narrower than one "
-                f"particle (diameter {2 * r_max:g} m); domain.length/width must be >= 2 r_max")
+                f"the domain ({across:g} m across) is narrower than one particle (diameter "
+                f"{2 * r_max:g} m); domain.length/width (or 2 domain.radius) must be "
+                ">= 2 r_max")
+        if self.domain.periodic and across < PERIODIC_MIN_RADII * r_max:
+            raise ParameterError(
+                f"a periodic domain.length/width of {across:g} m is below "
+                f"{PERIODIC_MIN_RADII:g} r_max = {PERIODIC_MIN_RADII * r_max:g} m: a particle "
+                "would touch more than one image of another; widen the domain")
+        if (self.layers.placement == "per-try"
+                and self.particles.distribution not in ("congruent", "gaussian")):
+            raise ParameterError(
+                'layers.placement = "per-try" draws radii in the compiled core, which knows '
+                f"the congruent and gaussian laws only, not {self.particles.distribution!r}; "
+                'use layers.placement = "law"')
         if self.domain.height < 2.0 * self.particles.r_min:
             raise ParameterError(
                 f"domain.height = {self.domain.height:g} m is below one particle "
@@ -454,9 +514,17 @@ class Scene:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scene:
-        """Load a scene TOML file (SI units; every key in docs/scene.md)."""
-        with open(path, "rb") as fh:
-            return cls.from_dict(tomllib.load(fh))
+        """Load a scene TOML file (SI units; every key in docs/scene.md).
+
+        UTF-8 with or without a byte order mark. A ParameterError names the file, and
+        the line and column of a syntax error or duplicate key (:func:`load_toml`), or
+        the dotted key of a wrong value.
+        """
+        data = load_toml(path, "a scene TOML file")
+        try:
+            return cls.from_dict(data)
+        except ParameterError as exc:
+            raise ParameterError(f"{path}: {exc}") from None
 
     @classmethod
     def from_toml_text(cls, text: str) -> Scene:

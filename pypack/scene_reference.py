@@ -15,7 +15,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .scene import _SECTIONS, Scene, _range_text, _Section
+from .fields import Section as _Section
+from .fields import range_text as _range_text
+from .scene import _SECTIONS, Scene
 
 COMMAND = "python -m pypack.scene_reference docs/scene.md"
 

@@ -564,3 +564,283 @@ def test_input_errors() -> None:
     scene3 = small_scene(3)
     with pytest.raises(pypack.ParameterError, match="3D"):
         analysis.contacts(p2, 0.1, scene=scene3)
+
+
+# ---------------------------------------------------------------------------------------
+# Periodic boxes: contacts and bonds across the seams
+# ---------------------------------------------------------------------------------------
+
+
+def periodic_domain(dim: int, length: float, width: float | None = None,
+                    height: float = 1.0) -> pypack.scene.Domain:
+    d: dict[str, object] = {"dimension": dim, "length": length, "height": height,
+                            "periodic": True}
+    if dim == 3:
+        d["width"] = width
+    return pypack.Scene.from_dict({"domain": d}).domain
+
+
+def test_a_pair_touching_across_the_seam_is_a_contact() -> None:
+    r = 0.1
+    pos = np.array([[0.04, r], [0.84 + 1e-5, r]])      # 1e-5 overlap across x = 0 = L
+    dom = periodic_domain(2, 1.0)
+    c = analysis.contacts(pos, r, scene=dom)
+    np.testing.assert_array_equal(c.pairs, [[0, 1]])
+    assert c.gaps[0] == pytest.approx(-1e-5, abs=1e-12)
+    np.testing.assert_allclose(c.normals[0], [-1.0, 0.0], atol=1e-12)   # j's nearest image
+    assert c.wall_names == ("floor",)
+    np.testing.assert_array_equal(c.walls, [1, 1])          # the floor, no side walls
+    assert wall_touches(pos, r, dom) == 2
+    assert contacts_per_particle(pos, r, dom) == pytest.approx((2 + 2) / 2)
+    np.testing.assert_array_equal(touching_pairs(pos, r, period=[1.0, 0.0]), [[0, 1]])
+    f = analysis.fabric(pos, r, scene=dom, walls=True)       # (-1, 0) and two (0, -1)
+    np.testing.assert_allclose(f.tensor, np.diag([1 / 3, 2 / 3]), atol=1e-12)
+    # the same discs in a box with walls: no pair, particle 0 touches x = 0 and the floor
+    box = pypack.Scene.from_dict({"domain": {"dimension": 2, "length": 1.0,
+                                             "height": 1.0}}).domain
+    cb = analysis.contacts(pos, r, scene=box)
+    assert len(cb.pairs) == 0 and cb.walls.tolist() == [2, 1]
+    # 3D: across the corner x = 0 = L, y = 0 = B, distance sqrt(2) 0.12 < 2 r
+    p3 = np.array([[0.06, 0.06, r], [0.94, 0.74, r], [0.5, 0.4, 0.5]])
+    d3 = periodic_domain(3, 1.0, 0.8)
+    c3 = analysis.contacts(p3, r, scene=d3)
+    np.testing.assert_array_equal(c3.pairs, [[0, 1]])
+    assert c3.gaps[0] == pytest.approx(math.sqrt(2) * 0.12 - 2 * r, rel=1e-12)
+    np.testing.assert_allclose(c3.normals[0], [-1 / math.sqrt(2), -1 / math.sqrt(2), 0])
+    assert c3.wall_names == ("floor",) and c3.walls.tolist() == [1, 1, 0]
+    assert wall_touches(p3, r, d3) == 2
+
+
+def square_layer(n: int, m: int, a: float) -> np.ndarray:
+    g = np.stack(np.meshgrid(np.arange(n), np.arange(m), indexing="ij"), -1).reshape(-1, 2)
+    return a * g.astype(float)
+
+
+def triangular_layer(n: int, m: int, a: float) -> np.ndarray:
+    """n columns x m rows (m even: the patch repeats with periods n a, m a sqrt(3) / 2)."""
+    i, j = (g.ravel() for g in np.meshgrid(np.arange(n), np.arange(m), indexing="ij"))
+    return np.column_stack([a * (i + 0.5 * (j % 2)), a * j * math.sqrt(3) / 2])
+
+
+@pytest.mark.parametrize(("lattice", "z"), [("square", 4), ("triangular", 6)])
+def test_coordination_of_a_periodic_monolayer_is_exact(lattice: str, z: int) -> None:
+    # one layer on the floor filling the periods exactly: every sphere has z neighbours
+    # (no surface) and the floor; shifted off [0, L) to check the wrapping; overlaps of
+    # 1e-9 r so that the rounding of the shifted positions cannot open a contact
+    r = 0.05
+    a = 2 * r * (1 - 1e-9)
+    n, m = 5, 6
+    if lattice == "square":
+        xy, period = square_layer(n, m, a), (n * a, m * a)
+    else:
+        xy, period = triangular_layer(n, m, a), (n * a, m * a * math.sqrt(3) / 2)
+    xy = xy - np.array([0.31, -0.17])
+    pos = np.column_stack([xy, np.full(len(xy), r)])
+    dom = periodic_domain(3, *period)
+    co = analysis.coordination(pos, r, scene=dom)
+    np.testing.assert_array_equal(co.per_particle, z)
+    np.testing.assert_array_equal(co.walls, 1)
+    assert co.mean == z and co.n_rattlers == 0
+    assert co.mean_with_walls == pytest.approx(z + 1)
+    assert contacts_per_particle(pos, r, dom) == pytest.approx(z + 1)
+    f = analysis.fabric(pos, r, scene=dom)                  # in-plane and isotropic
+    np.testing.assert_allclose(f.tensor, np.diag([0.5, 0.5, 0.0]), atol=1e-12)
+    # 2D, periodic in both axes (explicit periods): the same counts
+    pairs = touching_pairs(xy, r, 1e-9, period=period)
+    np.testing.assert_array_equal(np.bincount(pairs.ravel(), minlength=len(xy)), z)
+    # without the periods the seam particles lose their neighbours across it
+    assert analysis.coordination(pos, r).mean < z
+
+
+def test_psi6_of_a_periodic_hexagonal_patch_is_one() -> None:
+    a = 0.02
+    n, m = 8, 6
+    pos = triangular_layer(n, m, a) + np.array([0.0, a / 2])
+    period = [n * a, m * a * math.sqrt(3) / 2]
+    for rule in ("nearest", "cutoff"):
+        h = analysis.hexatic(pos, a / 2, neighbours=rule, r_max=1.2 * a,  # type: ignore[arg-type]
+                             period=period)
+        np.testing.assert_allclose(h.per_particle, 1.0, atol=1e-12)
+        np.testing.assert_array_equal(h.n_neighbours, 6)
+        assert h.global_order == pytest.approx(1.0, abs=1e-12)
+    open_ = analysis.hexatic(pos, a / 2)
+    assert open_.per_particle.min() < 0.9                   # the edges, without periods
+    # a 2D periodic box (x periodic, the floor below): with the contacts as neighbours
+    # every disc, across the seam and at the top and bottom rows, has psi6 = 1
+    dom = periodic_domain(2, period[0])
+    hc = analysis.hexatic(pos, a / 2, neighbours="contacts", scene=dom)
+    np.testing.assert_allclose(hc.per_particle, 1.0, atol=1e-12)
+    rows = np.round(pos[:, 1] / (a * math.sqrt(3) / 2) - 0.5 / math.sqrt(3)).astype(int)
+    np.testing.assert_array_equal(hc.n_neighbours[(rows > 0) & (rows < m - 1)], 6)
+    # the k nearest along the periodic x axis: every row but the top and bottom is exact
+    hn = analysis.hexatic(pos, a / 2, scene=dom)
+    np.testing.assert_allclose(hn.per_particle[(rows > 0) & (rows < m - 1)], 1.0, atol=1e-12)
+
+
+def test_steinhardt_of_a_periodic_fcc_crystal() -> None:
+    n = 3
+    pos = fcc(n) + 0.1                                  # cubic cell a = 1, 4 n^3 spheres
+    s = analysis.steinhardt(pos, 0.3, l=6, period=[n, n, n])
+    np.testing.assert_allclose(s.per_particle, 0.57452, atol=5e-5)
+    assert s.crystalline.all() and np.all(s.solid_bonds == 12)
+    # a periodic box (x, y periodic, z open): the layers with full shells are exact
+    dom = periodic_domain(3, n, n, height=float(n))
+    sd = analysis.steinhardt(pos, 0.3, l=6, scene=dom)
+    z = pos[:, 2] - 0.1
+    inner = (z > 0.6) & (z < n - 1.1)
+    assert inner.sum() == 4 * n * n
+    np.testing.assert_allclose(sd.per_particle[inner], 0.57452, atol=5e-5)
+    assert sd.mean < 0.57452 - 1e-3                     # the open faces in z differ
+
+
+def brute_rdf_hist(pos: np.ndarray, period: np.ndarray, edges: np.ndarray,
+                   ref: np.ndarray) -> np.ndarray:
+    vec = pos[None] - pos[:, None]
+    vec -= np.where(period > 0, period, 1) * np.round(vec / np.where(period > 0, period, 1)) \
+        * (period > 0)
+    d = np.linalg.norm(vec, axis=-1)
+    np.fill_diagonal(d, np.inf)
+    return np.histogram(d[ref].ravel(), bins=edges)[0].astype(float)
+
+
+def test_rdf_of_a_periodic_box_matches_brute_force() -> None:
+    rng = np.random.default_rng(21)
+    length, height, n = 2.0, 1.0, 1500
+    pos = rng.uniform(0, 1, size=(n, 2)) * [length, height]
+    dom = periodic_domain(2, length, height=height)
+    g = analysis.rdf(pos, 0.0, r_max=0.2, bins=10, scene=dom)
+    ref = (pos[:, 1] >= 0.2) & (pos[:, 1] <= height - 0.2)   # only y needs a guard zone
+    assert g.n_reference == ref.sum() and g.n_particles == n
+    hist = brute_rdf_hist(pos, np.array([length, 0.0]), g.edges, ref)
+    rho = n / (length * height)
+    shell = math.pi * np.diff(g.edges**2)
+    np.testing.assert_allclose(g.g, hist / (ref.sum() * rho * shell), rtol=1e-12)
+    np.testing.assert_allclose(g.g[g.r > 0.05], 1.0, atol=0.12)           # an ideal gas
+    with pytest.raises(pypack.ParameterError, match="half a period"):
+        analysis.rdf(pos, 0.0, r_max=1.2, box=[(0, 2.0), (-2.0, 3.0)], scene=dom)
+
+
+def test_profiles_of_a_periodic_box() -> None:
+    dom = periodic_domain(3, 1.0, 0.5)
+    r = 0.1
+    pos = np.array([[0.02, 0.48, 0.3]])                     # across both seams
+    prof = analysis.density_profile(pos, r, scene=dom, width=0.01)
+    assert np.sum(prof.phi) * 0.01 * 0.5 == pytest.approx(4 / 3 * math.pi * r**3, rel=1e-12)
+    with pytest.raises(pypack.ParameterError, match="periodic"):
+        analysis.wall_profile(pos, r, scene=dom)
+
+
+# ---------------------------------------------------------------------------------------
+# Cylinders: the curved wall and the radial profile
+# ---------------------------------------------------------------------------------------
+
+
+def cylinder_domain(radius: float = 1.0, height: float = 1.0) -> pypack.scene.Domain:
+    return pypack.Scene.from_dict({"domain": {"dimension": 3, "shape": "cylinder",
+                                              "radius": radius, "height": height}}).domain
+
+
+def test_wall_touches_in_a_cylinder() -> None:
+    big_r, r = 1.0, 0.1
+    c45 = math.sqrt(0.5)
+    pos = np.array([
+        [0.9, 0.0, 0.5],                 # 0: rho + r = R, just meets the wall
+        [0.0, -(0.9 - 1e-6), 0.5],       # 1: a gap of 1e-6 (1e-5 r) to the wall
+        [0.95 * c45, 0.95 * c45, r],     # 2: overlaps the wall by 0.05, on the floor
+        [0.0, 0.0, r],                   # 3: the floor only
+        [-0.5, -0.5, 0.5],               # 4: nothing (a box would see x < 0, y < 0)
+        [0.5, 0.0, 0.5],                 # 5: nothing
+    ])
+    dom = cylinder_domain(big_r)
+    assert wall_touches(pos, r, dom) == 4                   # 0; 2 twice; 3
+    assert contacts_per_particle(pos, r, dom) == pytest.approx(4 / 6)
+    c = analysis.contacts(pos, r, scene=dom)                # tolerance 1e-3 r: 1 too
+    assert c.wall_names == ("r=R", "floor")
+    np.testing.assert_array_equal(c.wall_flags, [[1, 0], [1, 0], [1, 1], [0, 1], [0, 0],
+                                                 [0, 0]])
+    assert analysis.contacts(pos, r, scene=dom, tolerance=1e-6).walls.tolist() == [
+        1, 0, 2, 1, 0, 0]
+    # wall normals are radial: (1, 0, 0), (0, -1, 0), (c45, c45, 0), floor (0, 0, -1)
+    f = analysis.fabric(pos[:3], r, scene=dom, walls=True)
+    normals = np.array([[1, 0, 0], [0, -1, 0], [c45, c45, 0], [0, 0, -1]])
+    np.testing.assert_allclose(f.tensor, normals.T @ normals / 4, atol=1e-12)
+    assert f.n_contacts == 4
+
+
+def test_sphere_in_a_coaxial_cylinder_against_closed_forms() -> None:
+    from pypack.analysis.radial import sphere_in_cylinder
+    r = np.full(7, 0.3)
+    a = np.array([0.0, 0.05, 0.1, 0.2, 0.29, 0.3, 0.5])
+    # centred: the sphere less the napkin ring outside radius a
+    ring = 4 / 3 * math.pi * np.maximum(r**2 - a**2, 0.0) ** 1.5
+    np.testing.assert_allclose(sphere_in_cylinder(0.0 * r, r, a),
+                               4 / 3 * math.pi * r**3 - ring, rtol=1e-12, atol=1e-15)
+    # wholly inside or wholly outside
+    np.testing.assert_allclose(sphere_in_cylinder([0.4, 0.9], 0.3, [0.7, 0.6]),
+                               [4 / 3 * math.pi * 0.027, 0.0], rtol=1e-13, atol=1e-16)
+
+
+def test_sphere_in_a_cylinder_against_monte_carlo() -> None:
+    from pypack.analysis.radial import sphere_in_cylinder
+    rng = np.random.default_rng(23)
+    u = rng.uniform(-1, 1, size=(300_000, 3))
+    u = u[np.sum(u * u, axis=1) <= 1.0]                     # uniform in the unit ball
+    for d, a in [(0.3, 0.5), (1.2, 1.0), (0.5, 0.2), (1.0, 1.0), (2.0, 2.5), (0.1, 1.05)]:
+        frac = float(np.mean(np.hypot(u[:, 0] + d, u[:, 1]) < a))
+        sigma = math.sqrt(frac * (1 - frac) / len(u)) + 1e-12
+        got = float(sphere_in_cylinder(d, 1.0, a)) / (4 / 3 * math.pi)
+        assert abs(got - frac) < 4 * sigma + 1e-9, (d, a, got, frac)
+
+
+def test_radial_profile_of_a_uniform_random_configuration() -> None:
+    # overlapping spheres with centres uniform in a cylinder reaching past the wall; the
+    # solid fraction of each shell (sum of the spheres' parts) against brute-force Monte
+    # Carlo: the mean number of spheres covering random points of the shell
+    rng = np.random.default_rng(29)
+    big_r, height, n = 1.0, 1.0, 400
+    radii = rng.choice([0.06, 0.1], size=n)
+    rho = (big_r + 0.1) * np.sqrt(rng.uniform(size=n))
+    ang = rng.uniform(0, 2 * math.pi, size=n)
+    pos = np.column_stack([rho * np.cos(ang), rho * np.sin(ang),
+                           rng.uniform(0.1, height - 0.1, size=n)])
+    dom = cylinder_domain(big_r, height)
+    prof = analysis.wall_profile(pos, radii, scene=dom, width=0.1)
+    assert prof.edges[-1] == pytest.approx(big_r) and prof.coordinate == "wall distance"
+    m = 300_000
+    pts = np.column_stack([big_r * np.sqrt(rng.uniform(size=m)),
+                           rng.uniform(0, 2 * math.pi, size=m), rng.uniform(0, height, m)])
+    pts = np.column_stack([pts[:, 0] * np.cos(pts[:, 1]), pts[:, 0] * np.sin(pts[:, 1]),
+                           pts[:, 2]])
+    cover = np.zeros(m)
+    for rad in (0.06, 0.1):
+        tree = pypack.analysis.neighbours.cKDTree(pos[radii == rad])
+        cover += tree.query_ball_point(pts, rad, return_length=True)
+    shell = np.minimum(((big_r - np.hypot(pts[:, 0], pts[:, 1])) / 0.1).astype(int), 9)
+    for k in range(10):
+        c = cover[shell == k]
+        sigma = c.std() / math.sqrt(c.size)
+        assert abs(prof.phi[k] - c.mean()) < 4 * sigma + 1e-3, (k, prof.phi[k], c.mean())
+    assert prof.phi_overall == pytest.approx(cover.mean(), abs=4 * cover.std() / math.sqrt(m))
+    # the parts add up: every sphere counts whole once it is inside [0, R] of the wall
+    inside = np.hypot(pos[:, 0], pos[:, 1]) + radii <= big_r
+    whole = analysis.wall_profile(pos[inside], radii[inside], scene=dom, width=0.1)
+    shells = math.pi * ((big_r - whole.edges[:-1]) ** 2 - (big_r - whole.edges[1:]) ** 2)
+    assert np.sum(whole.phi * shells * height) == pytest.approx(
+        np.sum(4 / 3 * math.pi * radii[inside] ** 3), rel=1e-9)
+
+
+def test_vertical_profile_and_rdf_of_a_cylinder() -> None:
+    dom = cylinder_domain(0.5)
+    r = 0.1
+    prof = analysis.density_profile(np.array([[0.3, -0.2, 0.4]]), r, scene=dom, width=0.01)
+    area = math.pi * 0.25                                   # the disc's, pi R^2
+    assert np.sum(prof.phi) * 0.01 * area == pytest.approx(4 / 3 * math.pi * r**3, rel=1e-12)
+    rng = np.random.default_rng(31)
+    pos = np.column_stack([rng.uniform(-0.5, 0.5, (6000, 2)), rng.uniform(0, 1, 6000)])
+    pos = pos[np.hypot(pos[:, 0], pos[:, 1]) < 0.5]
+    g = analysis.rdf(pos, 0.0, r_max=0.1, bins=5, scene=dom)
+    half = 0.5 / math.sqrt(2)                               # the inscribed square
+    assert g.box == ((-half, half), (-half, half), (0.0, 1.0))
+    box = np.all(np.abs(pos[:, :2]) <= half, axis=1)
+    assert g.n_particles == box.sum()
+    np.testing.assert_allclose(g.g, 1.0, atol=0.15)

@@ -3,7 +3,9 @@
 ``tests/data/packs_before_restructure.npz`` was written by pypack at commit f5eb1ea,
 before the package was split into its current modules, from exactly the scenes and seeds
 below (1 thread). Any change to the placement or the time loop that is meant to alter
-packs must say so and rewrite the file; a refactor must leave it valid.
+packs must say so and rewrite the file; a refactor must leave it valid. The Gaussian 2D
+scene asks for the draw-per-try placement those packs were made with; the congruent 3D
+one is the same under either placement (pypack.layers).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ CASES = {
     "pack2d": ({"domain": {"dimension": 2, "length": 0.3, "height": 0.12},
                 "particles": {"distribution": "gaussian", "mean": 0.01, "std": 0.001,
                               "min": 0.007, "max": 0.013},
-                "layers": {"thickness": 0.06, "density": 0.4},
+                "layers": {"thickness": 0.06, "density": 0.4, "placement": "per-try"},
                 "dynamics": {"settle_time": 0.4}}, 3),
     "pack3d": ({"domain": {"dimension": 3, "length": 0.3, "width": 0.3, "height": 0.15},
                 "particles": {"radius": 0.02}, "layers": {"thickness": 0.1, "density": 0.25},

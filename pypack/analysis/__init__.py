@@ -10,7 +10,11 @@ linked-cell grid (:func:`pypack.neighbour_pairs`), the k nearest neighbours from
 tree (:class:`scipy.spatial.cKDTree`); the rest is vectorised NumPy over the pair list.
 
 Conventions: 2D packs have x horizontal and y vertical, 3D packs z vertical; walls at
-x = 0, L (and y = 0, B in 3D) and the floor at 0 (``docs/model.md`` §1-2). Lengths in m.
+x = 0, L (and y = 0, B in 3D) and the floor at 0 (``docs/model.md`` §1-2). A cylinder
+(``domain.shape = "cylinder"``) has its curved wall at the distance R from the vertical
+axis x = y = 0 and the floor; a periodic box (``domain.periodic``) the floor only, its
+lateral axes being periodic: there pairs, neighbours and bond vectors are minimum images
+across the seams. Lengths in m.
 
 Modules
 -------
@@ -23,6 +27,8 @@ order
     :func:`hexatic` (psi6, 2D) and :func:`steinhardt` (Q_l, 3D)
 structure
     :func:`rdf`, :func:`density_profile`, :func:`wall_profile`
+radial
+    the part of a sphere inside a coaxial cylinder, for a cylinder's radial profile
 fabric
     :func:`fabric`
 
@@ -34,7 +40,7 @@ here, ``pypack.analysis.touching_pairs``).
 
 from __future__ import annotations
 
-from . import neighbours, order, structure  # noqa: F401 - analysis.neighbours etc.
+from . import neighbours, order, radial, structure  # noqa: F401 - analysis.neighbours etc.
 from ._common import CONTACT_TOLERANCE, NeighbourRule  # noqa: F401 - analysis.NeighbourRule
 from .contacts import (
     Contacts,

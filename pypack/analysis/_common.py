@@ -1,4 +1,5 @@
-"""Shared pieces of :mod:`pypack.analysis`: the contact tolerance and input handling."""
+"""Shared pieces of :mod:`pypack.analysis`: the contact tolerance, input handling, the
+walls of each container and the periodic axes (minimum images)."""
 
 from __future__ import annotations
 
@@ -73,16 +74,94 @@ def check_tolerance(tolerance: Any) -> float:
     return float(tolerance)
 
 
-def wall_names(dim: int) -> tuple[str, ...]:
-    """Names of the walls in the column order of the wall contacts."""
-    return ("x=0", "x=L", "floor") if dim == 2 else ("x=0", "x=L", "y=0", "y=B", "floor")
+def periods(domain: Any, dim: int, period: Any = None) -> np.ndarray | None:
+    """(dim,) periods of the axes, 0 for an open axis, or None when none is periodic.
+
+    An explicit ``period`` (one length >= 0 per axis) wins; otherwise a periodic box's
+    lateral axes have the periods L (and B in 3D) and the vertical axis is open.
+    """
+    if period is not None:
+        p = np.asarray(period, dtype=np.float64).reshape(-1)
+        if p.size != dim or not np.all(np.isfinite(p)) or np.any(p < 0.0):
+            raise ParameterError(f"period must be {dim} finite lengths >= 0 m (0: an open "
+                                 f"axis), got {period!r}")
+        return p if np.any(p > 0.0) else None
+    if domain is None or getattr(domain, "cylinder", False) or not getattr(
+            domain, "periodic", False):
+        return None
+    p = np.zeros(dim)
+    p[: dim - 1] = domain.lateral
+    return p
 
 
-def wall_normals(dim: int) -> np.ndarray:
-    """(n_walls, dim) outward unit normals (from the particle towards each wall)."""
-    names = wall_names(dim)
-    normals = np.zeros((len(names), dim))
-    normals[0, 0], normals[1, 0], normals[-1, dim - 1] = -1.0, 1.0, -1.0
-    if dim == 3:
-        normals[2, 1], normals[3, 1] = -1.0, 1.0
-    return normals
+def minimum_image(vec: np.ndarray, period: np.ndarray | None) -> np.ndarray:
+    """Separation vectors folded to their minimum images along the periodic axes."""
+    if period is None:
+        return vec
+    on = period > 0.0
+    p = np.where(on, period, 1.0)
+    return np.where(on, vec - p * np.round(vec / p), vec)
+
+
+def wrap(pos: np.ndarray, period: np.ndarray | None) -> np.ndarray:
+    """Positions taken into [0, period) along the periodic axes (a copy)."""
+    if period is None:
+        return pos.copy()
+    on = period > 0.0
+    p = np.where(on, period, 1.0)
+    out = np.where(on, np.mod(pos, p), pos)
+    return np.where(on & (out >= p), 0.0, out)          # mod may round up to the period
+
+
+def wall_names(domain: Any) -> tuple[str, ...]:
+    """Names of the walls in the column order of the wall contacts.
+
+    A box: ``("x=0", "x=L", "floor")`` (2D) or ``("x=0", "x=L", "y=0", "y=B", "floor")``
+    (3D); a periodic box: ``("floor",)``; a cylinder: ``("r=R", "floor")``.
+    """
+    if getattr(domain, "cylinder", False):
+        return ("r=R", "floor")
+    if getattr(domain, "periodic", False):
+        return ("floor",)
+    return ("x=0", "x=L", "floor") if int(domain.dimension) == 2 else (
+        "x=0", "x=L", "y=0", "y=B", "floor")
+
+
+def wall_flags(pos: np.ndarray, r: np.ndarray, domain: Any, tolerance: float) -> np.ndarray:
+    """(N, n_walls) bool, columns as :func:`wall_names`: gap to each wall <= tolerance r.
+
+    The gap is ``x - r`` and ``L - x - r`` to the walls x = 0, L (and likewise in y), ``z
+    - r`` to the floor and ``R - (rho + r)`` to a cylinder's wall, rho the distance of the
+    centre from the axis; a periodic box has the floor only.
+    """
+    reach = r * (1.0 + tolerance)
+    cols = []
+    if getattr(domain, "cylinder", False):
+        cols.append(np.hypot(pos[:, 0], pos[:, 1]) >= float(domain.radius) - reach)
+    elif not getattr(domain, "periodic", False):
+        for axis, extent in enumerate(domain.lateral):
+            cols += [pos[:, axis] <= reach, pos[:, axis] >= float(extent) - reach]
+    cols.append(pos[:, -1] <= reach)
+    return np.stack(cols, axis=1)
+
+
+def wall_normals(pos: np.ndarray, flags: np.ndarray, domain: Any) -> np.ndarray:
+    """(K, dim) outward unit normals (from the particle towards the wall) of the wall
+    contacts ``np.nonzero(flags)``, in that order; a cylinder's are radial."""
+    rows, cols = np.nonzero(flags)
+    dim = pos.shape[1]
+    names = wall_names(domain)
+    table = np.zeros((len(names), dim))
+    table[-1, dim - 1] = -1.0                                   # the floor
+    if names[0] == "x=0":
+        table[0, 0], table[1, 0] = -1.0, 1.0
+        if dim == 3:
+            table[2, 1], table[3, 1] = -1.0, 1.0
+    out = table[cols]
+    if names[0] == "r=R":
+        radial = cols == 0
+        xy = pos[rows[radial], :2]
+        rho = np.hypot(xy[:, 0], xy[:, 1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[radial, :2] = np.where(rho[:, None] > 0.0, xy / rho[:, None], [1.0, 0.0])
+    return out

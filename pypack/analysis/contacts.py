@@ -3,8 +3,10 @@
 :func:`touching_pairs` and :func:`wall_touches` are the primitives: every contact count
 in pypack (the settled-pack check of :func:`pypack.generate`, the benchmark, the
 analysis here and the fabric) comes from them. Walls as in ``docs/model.md`` §2: the
-floor at 0 and the lateral walls at 0 and L (and 0 and B in 3D); 2D packs have y, 3D
-packs z vertical. Lengths in m.
+floor at 0 and, in a box, the lateral walls at 0 and L (and 0 and B in 3D); a cylinder
+has its curved wall at the distance R from the vertical axis x = y = 0, and a periodic
+box no side walls -- pairs there are found across the seams, by the minimum image. 2D
+packs have y, 3D packs z vertical. Lengths in m.
 """
 
 from __future__ import annotations
@@ -21,7 +23,10 @@ from ._common import (
     as_arrays,
     as_domain,
     check_tolerance,
+    minimum_image,
     particles,
+    periods,
+    wall_flags,
     wall_names,
 )
 
@@ -37,12 +42,14 @@ class Contacts:
     ----------
     pairs : (M, 2) int64, particle indices (i, j), i < j, 0-based, sorted
     gaps : (M,) float64, m, ``|x_j - x_i| - (r_i + r_j)`` (negative: overlap)
-    normals : (M, dim) float64, unit vectors from i to j
+    normals : (M, dim) float64, unit vectors from i to j (to j's nearest image across
+        a periodic seam)
     per_particle : (N,) int, particle-particle contacts of each particle
     wall_flags : (N, n_walls) bool, contact with each wall, columns as ``wall_names``
         (no columns when no domain was given)
-    wall_names : tuple of str, ``("x=0", "x=L", "floor")`` (2D) or
-        ``("x=0", "x=L", "y=0", "y=B", "floor")`` (3D)
+    wall_names : tuple of str, ``("x=0", "x=L", "floor")`` (2D box),
+        ``("x=0", "x=L", "y=0", "y=B", "floor")`` (3D box), ``("floor",)`` (periodic
+        box) or ``("r=R", "floor")`` (cylinder); empty without a domain
     walls : (N,) int, wall contacts of each particle
     mean : float, 2 M / N, the mean of ``per_particle``
     tolerance : float, relative contact tolerance used
@@ -95,13 +102,15 @@ class Coordination:
 # The primitives
 # ---------------------------------------------------------------------------------------
 
-def touching_pairs(positions: Any, radii: Any, tolerance: float = 0.0) -> np.ndarray:
+def touching_pairs(positions: Any, radii: Any, tolerance: float = 0.0,
+                   period: Any = None) -> np.ndarray:
     """Particle pairs in contact: gap ``|x_j - x_i| - (r_i + r_j) <= tolerance min(r_i, r_j)``.
 
     Candidates come from the compiled core's linked-cell grid
     (:func:`pypack.core.neighbour_pairs`, O(N)), with a skin just wide enough for the
     tolerance; the gap test is then exact. With the default ``tolerance = 0`` a pair
-    touches when it overlaps or just meets.
+    touches when it overlaps or just meets. Along a periodic axis (``period``) the
+    distance is that of the minimum image, so pairs touch across the seam.
 
     Parameters
     ----------
@@ -109,6 +118,9 @@ def touching_pairs(positions: Any, radii: Any, tolerance: float = 0.0) -> np.nda
     radii : (N,) float64, m, or a scalar for equal particles
     tolerance : float, dimensionless, relative to the smaller radius of each pair
         (negative: only pairs overlapping by more than ``-tolerance min(r_i, r_j)``)
+    period : sequence of dim floats, m, optional: the period of each axis, 0 for an
+        open one (``[L, 0]`` or ``[L, B, 0]`` for a periodic box); each at least
+        twice the largest diameter plus the tolerance
 
     Returns
     -------
@@ -116,36 +128,25 @@ def touching_pairs(positions: Any, radii: Any, tolerance: float = 0.0) -> np.nda
     """
     pos, r = as_arrays(positions, radii)
     tol = check_tolerance(tolerance)
+    per = periods(None, pos.shape[1], period)
     if r.size < 2:
         return np.zeros((0, 2), np.int64)
     r_max = float(r.max())
     skin = max(tol, 0.0) * r_max * (1.0 + 1e-9) + 1e-12 * r_max
-    pairs = neighbour_pairs(pos, r, skin=skin)
+    pairs = neighbour_pairs(pos, r, skin=skin, period=per)
     i, j = pairs[:, 0], pairs[:, 1]
-    gaps = np.linalg.norm(pos[j] - pos[i], axis=1) - (r[i] + r[j])
+    gaps = np.linalg.norm(minimum_image(pos[j] - pos[i], per), axis=1) - (r[i] + r[j])
     return pairs[gaps <= tol * np.minimum(r[i], r[j])]
-
-
-def _wall_flags(pos: np.ndarray, r: np.ndarray, domain: Any, tolerance: float) -> np.ndarray:
-    """(N, n_walls) bool: the centre lies within (1 + tolerance) r of each wall.
-
-    Columns as :func:`pypack.analysis._common.wall_names`: the lateral walls at 0 and
-    the domain's extent along each lateral axis, then the floor.
-    """
-    reach = r * (1.0 + tolerance)
-    cols = []
-    for axis, extent in enumerate(domain.lateral):
-        cols += [pos[:, axis] <= reach, pos[:, axis] >= float(extent) - reach]
-    cols.append(pos[:, -1] <= reach)
-    return np.stack(cols, axis=1)
 
 
 def wall_touches(positions: Any, radii: Any, domain: Any) -> int:
     """Number of particle-wall contacts: particles meeting or overlapping a wall.
 
     Particle i touches a wall when its gap to it, ``distance - r_i``, is <= 0: the floor
-    at 0 and the lateral walls at 0 and at the domain's lateral extents (L, and B in
-    3D). A particle in a corner counts once per wall it touches.
+    at 0 and, in a box, the lateral walls at 0 and at the domain's lateral extents (L,
+    and B in 3D); a cylinder's curved wall when ``R - (rho_i + r_i) <= 0``, rho_i the
+    centre's distance from the axis. A periodic box has the floor only. A particle in a
+    corner counts once per wall it touches.
 
     Parameters
     ----------
@@ -158,14 +159,15 @@ def wall_touches(positions: Any, radii: Any, domain: Any) -> int:
     int
     """
     pos, r = as_arrays(positions, radii)
-    return int(np.count_nonzero(_wall_flags(pos, r, as_domain(domain), 0.0)))
+    return int(np.count_nonzero(wall_flags(pos, r, as_domain(domain), 0.0)))
 
 
 def contacts_per_particle(positions: Any, radii: Any, domain: Any = None) -> float:
     """Contacts per particle, ``(2 M + wall touches) / N``, gaps <= 0.
 
-    M is the number of :func:`touching_pairs` (tolerance 0); the wall touches
-    (:func:`wall_touches`) count only when a ``domain`` (or Scene) is given.
+    M is the number of :func:`touching_pairs` (tolerance 0, across the seams of a
+    periodic domain); the wall touches (:func:`wall_touches`) count only when a
+    ``domain`` (or Scene) is given.
 
     Parameters
     ----------
@@ -180,7 +182,8 @@ def contacts_per_particle(positions: Any, radii: Any, domain: Any = None) -> flo
     pos, r = as_arrays(positions, radii)
     if r.size == 0:
         return 0.0
-    count = 2 * len(touching_pairs(pos, r))
+    domain = as_domain(domain)
+    count = 2 * len(touching_pairs(pos, r, period=periods(domain, pos.shape[1])))
     if domain is not None:
         count += wall_touches(pos, r, domain)
     return count / r.size
@@ -196,7 +199,9 @@ def contacts(pack: Any, radii: Any = None, *, tolerance: float = CONTACT_TOLERAN
 
     Particles i and j touch when their gap ``|x_j - x_i| - (r_i + r_j)`` is at most
     ``tolerance * min(r_i, r_j)`` (:func:`touching_pairs`); a particle touches a wall
-    (or the floor) when ``distance - r_i <= tolerance * r_i``. The default tolerance,
+    (or the floor) when ``distance - r_i <= tolerance * r_i`` (a cylinder's wall when
+    ``R - (rho_i + r_i) <= tolerance * r_i``). In a periodic box pairs touch across the
+    seams (minimum image) and only the floor is a wall. The default tolerance,
     1e-3, is about twice the median overlap of a settled pack (delta / r ~ 5e-4, see
     :data:`pypack.analysis.CONTACT_TOLERANCE`); set it of the order of
     ``pack.info["max_overlap"]`` for stiffer or softer material.
@@ -206,7 +211,8 @@ def contacts(pack: Any, radii: Any = None, *, tolerance: float = CONTACT_TOLERAN
     pack : Pack, or positions (N, dim) float64, m
     radii : (N,) float64, m (with positions; omit for a Pack)
     tolerance : float, relative to the smaller radius, dimensionless
-    scene : Scene or Domain, optional, for the wall contacts (a Pack's own by default)
+    scene : Scene or Domain, optional, for the walls and periodic axes (a Pack's own
+        by default)
 
     Returns
     -------
@@ -215,15 +221,16 @@ def contacts(pack: Any, radii: Any = None, *, tolerance: float = CONTACT_TOLERAN
     pos, r, domain = particles(pack, radii, scene)
     tol = check_tolerance(tolerance)
     n, dim = pos.shape
-    pairs = touching_pairs(pos, r, tol)
-    vec = pos[pairs[:, 1]] - pos[pairs[:, 0]]
+    period = periods(domain, dim)
+    pairs = touching_pairs(pos, r, tol, period=period)
+    vec = minimum_image(pos[pairs[:, 1]] - pos[pairs[:, 0]], period)
     dist = np.linalg.norm(vec, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         normals = np.where(dist[:, None] > 0.0, vec / dist[:, None], 0.0)
     per = np.bincount(pairs[:, 0], minlength=n) + np.bincount(pairs[:, 1], minlength=n)
     if domain is not None:
-        flags = _wall_flags(pos, r, domain, tol)
-        names = wall_names(dim)
+        flags = wall_flags(pos, r, domain, tol)
+        names = wall_names(domain)
     else:
         flags, names = np.zeros((n, 0), dtype=bool), ()
     return Contacts(pairs=pairs, gaps=dist - (r[pairs[:, 0]] + r[pairs[:, 1]]),
@@ -261,7 +268,8 @@ def coordination(pack: Any, radii: Any = None, *, tolerance: float = CONTACT_TOL
     tolerance : float, relative contact tolerance (see :func:`contacts`)
     walls : bool, count wall and floor contacts in the rattler test
     recursive : bool, remove rattlers recursively
-    scene : Scene or Domain, optional, for the walls (a Pack's own by default)
+    scene : Scene or Domain, optional, for the walls and periodic axes (a Pack's own
+        by default)
 
     Returns
     -------

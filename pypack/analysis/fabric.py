@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import CONTACT_TOLERANCE, wall_normals
+from ._common import CONTACT_TOLERANCE, particles, wall_normals
 from .contacts import contacts
 
 __all__ = ["Fabric", "fabric"]
@@ -41,8 +41,9 @@ def fabric(pack: Any, radii: Any = None, *, tolerance: float = CONTACT_TOLERANCE
     """Fabric tensor of the contact normals, ``F = (1 / M) sum_c n_c n_c``.
 
     Over the particle-particle contacts of :func:`contacts` (unit normals n from one
-    centre to the other; the sign does not matter), and with ``walls=True`` also the
-    wall and floor contacts (normal to the wall). F has trace 1; an isotropic fabric
+    centre to the other, to the nearest image across a periodic seam; the sign does not
+    matter), and with ``walls=True`` also the wall and floor contacts (normal to the
+    wall; radial for a cylinder's wall). F has trace 1; an isotropic fabric
     has F = I / dim. The scalar ``anisotropy`` is defined in :class:`Fabric`.
 
     Parameters
@@ -57,11 +58,12 @@ def fabric(pack: Any, radii: Any = None, *, tolerance: float = CONTACT_TOLERANCE
     -------
     Fabric
     """
-    c = contacts(pack, radii, tolerance=tolerance, scene=scene)
+    pos, r, domain = particles(pack, radii, scene)
+    c = contacts(pos, r, tolerance=tolerance, scene=domain)
     dim = c.normals.shape[1]
     normals = c.normals
     if walls and c.wall_flags.shape[1]:
-        normals = np.concatenate([normals, wall_normals(dim)[np.nonzero(c.wall_flags)[1]]])
+        normals = np.concatenate([normals, wall_normals(pos, c.wall_flags, domain)])
     m = normals.shape[0]
     if m == 0:
         tensor = np.full((dim, dim), math.nan)

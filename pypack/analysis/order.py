@@ -3,7 +3,9 @@
 Neighbours are, by default, the ``k`` nearest particles (6 for psi6, 12 for Q_l), the
 usual definition for the perfect-lattice reference values; ``neighbours="cutoff"``
 (centre distance below ``r_max``) and ``neighbours="contacts"`` are the alternatives
-(:mod:`pypack.analysis.neighbours`).
+(:mod:`pypack.analysis.neighbours`). In a periodic domain (a Pack's or the ``scene``'s,
+or an explicit ``period``) neighbours are found across the seams and the bond vectors
+are minimum images.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError
-from ._common import CONTACT_TOLERANCE, NeighbourRule, particles
+from ._common import CONTACT_TOLERANCE, NeighbourRule, minimum_image, particles, periods
 from .neighbours import neighbour_edges
 
 __all__ = ["Hexatic", "Steinhardt", "hexatic", "steinhardt"]
@@ -86,7 +88,7 @@ class Steinhardt:
 
 def hexatic(pack: Any, radii: Any = None, *, neighbours: NeighbourRule = "nearest",
             k: int = 6, r_max: float | None = None, tolerance: float = CONTACT_TOLERANCE,
-            threshold: float = 0.7) -> Hexatic:
+            threshold: float = 0.7, scene: Any = None, period: Any = None) -> Hexatic:
     """Hexatic bond order psi6 of a 2D pack, per particle and global.
 
     ``psi6(i) = (1 / n_i) sum_j exp(6 i theta_ij)``, theta_ij the angle of
@@ -107,17 +109,21 @@ def hexatic(pack: Any, radii: Any = None, *, neighbours: NeighbourRule = "neares
     r_max : float, m, cutoff distance for ``neighbours="cutoff"``
     tolerance : float, relative contact tolerance for ``neighbours="contacts"``
     threshold : float, |psi6| from which a particle counts as crystalline
+    scene : Scene or Domain, optional, for its periodic axis (a Pack's own by default)
+    period : (2,) floats, m, optional: the period of each axis, 0 for an open one;
+        overrides the scene's (e.g. ``[L, H]`` for a patch periodic in x and y)
 
     Returns
     -------
     Hexatic
     """
-    pos, r, _ = particles(pack, radii, None)
+    pos, r, domain = particles(pack, radii, scene)
     if pos.shape[1] != 2:
         raise ParameterError("hexatic (psi6) is for 2D packs; use steinhardt in 3D")
     n = pos.shape[0]
-    src, dst, rule = neighbour_edges(pos, r, neighbours, k, r_max, tolerance)
-    vec = pos[dst] - pos[src]
+    per = periods(domain, 2, period)
+    src, dst, rule = neighbour_edges(pos, r, neighbours, k, r_max, tolerance, per)
+    vec = minimum_image(pos[dst] - pos[src], per)
     u = (vec[:, 0] + 1j * vec[:, 1]) / np.hypot(vec[:, 0], vec[:, 1])
     e6 = u**6
     nn = np.bincount(src, minlength=n)
@@ -175,7 +181,8 @@ def _ql(qlm: np.ndarray, l: int) -> np.ndarray:  # noqa: E741
 def steinhardt(pack: Any, radii: Any = None, l: int = 6, *,  # noqa: E741
                neighbours: NeighbourRule = "nearest", k: int = 12,
                r_max: float | None = None, tolerance: float = CONTACT_TOLERANCE,
-               bond_threshold: float = 0.7, min_solid_bonds: int = 7) -> Steinhardt:
+               bond_threshold: float = 0.7, min_solid_bonds: int = 7, scene: Any = None,
+               period: Any = None) -> Steinhardt:
     """Steinhardt bond order Q_l of a 3D pack, per particle and global.
 
     ``q_lm(i) = (1 / n_i) sum_j Y_lm(x_j - x_i)`` over the neighbours j of i and
@@ -203,22 +210,26 @@ def steinhardt(pack: Any, radii: Any = None, l: int = 6, *,  # noqa: E741
     tolerance : float, relative contact tolerance for ``neighbours="contacts"``
     bond_threshold : float, normalised q_l(i).q_l(j) above which a bond is solid
     min_solid_bonds : int, solid bonds from which a particle is crystalline
+    scene : Scene or Domain, optional, for its periodic axes (a Pack's own by default)
+    period : (3,) floats, m, optional: the period of each axis, 0 for an open one;
+        overrides the scene's
 
     Returns
     -------
     Steinhardt
     """
-    pos, r, _ = particles(pack, radii, None)
+    pos, r, domain = particles(pack, radii, scene)
     if pos.shape[1] != 3:
         raise ParameterError("steinhardt is for 3D packs; use hexatic (psi6) in 2D")
     if not isinstance(l, int | np.integer) or l < 0:
         raise ParameterError(f"l must be an integer >= 0, got {l!r}")
     l = int(l)  # noqa: E741
     n = pos.shape[0]
-    src, dst, rule = neighbour_edges(pos, r, neighbours, k, r_max, tolerance)
+    per = periods(domain, 3, period)
+    src, dst, rule = neighbour_edges(pos, r, neighbours, k, r_max, tolerance, per)
     nn = np.bincount(src, minlength=n)
     has = nn > 0
-    ylm = _harmonics(pos[dst] - pos[src], l)
+    ylm = _harmonics(minimum_image(pos[dst] - pos[src], per), l)
     qlm = np.empty((n, l + 1), dtype=np.complex128)
     with np.errstate(invalid="ignore", divide="ignore"):
         for m in range(l + 1):
