@@ -145,9 +145,20 @@ def raise_for_status(status: int, scene: Scene, dt: float, steps: int,
                 f"an overlap reached {max_overlap:.3g} of the smaller radius "
                 f"(bound dynamics.max_overlap = {scene.dynamics.max_overlap:g})")
         try:
-            advice = f"the Hertz step t_c/5 of the paper's eq. 23 is {hertz_step(scene):.3e} s"
+            step = hertz_step(scene)
         except ParameterError:
-            advice = "the Hertz step t_c/5 of the paper's eq. 23 needs gravity and a layer"
+            step = None
+        if step is not None and dt <= step and status == Status.OVERLAP:
+            # The step already resolves a collision: the overlap comes from the impacts
+            # or the load, and a smaller step would fail the same way.
+            raise UnstableStepError(
+                f"after {steps} steps at dt = {dt:.3e} s {what}, although dt is within the "
+                f"Hertz step t_c/5 = {step:.3e} s of the paper's eq. 23: the impacts or the "
+                "load press the contacts deeper than the bound; raise material.young, lower "
+                "the drop (layers.thickness) or the load (forces.gravity, particles.density),"
+                " or allow more overlap (dynamics.max_overlap)")
+        advice = (f"the Hertz step t_c/5 of the paper's eq. 23 is {step:.3e} s" if step
+                  else "the Hertz step t_c/5 of the paper's eq. 23 needs gravity and a layer")
         raise UnstableStepError(
             f"unstable time step: after {steps} steps at dt = {dt:.3e} s {what}; {advice}; "
             'use a smaller dynamics.dt or dt = "auto"')

@@ -393,3 +393,19 @@ def test_far_away_particle_does_not_crash() -> None:
             "    pass\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120)
     assert proc.returncode == 0, f"exit status {proc.returncode}: {proc.stderr.decode()[-300:]}"
+
+
+def test_overlap_at_a_resolved_step_blames_the_load_not_the_step() -> None:
+    """dt = t_c/10 resolves every collision, but dynamics.max_overlap = 2e-3 is below the
+    overlap the impacts of a falling layer make (Hertz: ~1e-2 r at sqrt(2 g h0)) though
+    above the static one (~3e-4 r): the error must not advise a smaller step (which would
+    fail the same way) but the stiffness, the drop or the bound."""
+    base = {"domain": {"dimension": 2, "length": 0.2, "height": 0.05},
+            "particles": {"radius": 0.01}, "layers": {"thickness": 0.05},
+            "dynamics": {"settle_time": 0.5, "max_overlap": 2e-3}}
+    s = scene(base)
+    s = s.replace(**{"dynamics.dt": scene_collision_time(s) / 10.0})
+    with pytest.raises(pypack.UnstableStepError, match="within the Hertz step") as info:
+        pypack.generate(s, 0)
+    assert "smaller dynamics.dt" not in str(info.value)
+    assert "material.young" in str(info.value)
