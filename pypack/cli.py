@@ -206,8 +206,10 @@ def build_parser() -> argparse.ArgumentParser:
                                                         "(default 0)")
     p.add_argument("-o", "--output", help="write the pack to this netCDF file")
     p.add_argument("--plot", help="draw the pack into this PNG file")
-    p.add_argument("--color-by", choices=("radius", "layer"), default="radius",
-                   help="colour of 2D discs in --plot (default radius)")
+    p.add_argument("--color-by", choices=("radius", "layer", "height"), default=None,
+                   help="colour of the particles in --plot: radius, layer or height "
+                        "(default: height for a cylinder's top view, radius otherwise; "
+                        "3D box views are shaded by depth)")
     p.add_argument("--rotations", choices=("on", "off"),
                    help="override dynamics.rotations of the scene")
     p.add_argument("--stop", choices=("surface", "max"), help="override layers.stop")

@@ -81,14 +81,47 @@ def _rows(columns: list[np.ndarray], formats: list[str], sep: str = " ") -> str:
 
 
 def _description(pack: Any) -> str:
-    dim = pack.scene.domain.dimension
+    dom = pack.scene.domain
+    dim = dom.dimension
     kind = "discs" if dim == 2 else "spheres"
-    return f"pypack {__version__} pack: {dim}D, {len(pack.radii)} {kind}, phi = {pack.phi:.6g}"
+    where = (f"cylinder R = {float(dom.radius):g} m" if dom.cylinder else
+             "periodic box" if dom.periodic else "box")
+    return (f"pypack {__version__} pack: {dim}D {where}, {len(pack.radii)} {kind}, "
+            f"phi = {pack.phi:.6g}")
 
 
-def write_lammps_data(path: PathLike, positions: Any, radii: Any, lateral: Sequence[float], *,
-                      density: Any, velocities: Any = None, spins: Any = None,
-                      height: float = 0.0, title: str = "") -> Path:
+def _extent(dom: Any) -> str:
+    """The container's size in words: L (and B), or R of a cylinder, and H_d."""
+    if dom.cylinder:
+        size = f"cylinder R = {float(dom.radius)!r} m (axis x = y = 0)"
+    else:
+        size = f"L = {dom.length!r} m" + (f", B = {dom.width!r} m" if dom.dimension == 3
+                                          else "")
+        if dom.periodic:
+            size += " (periodic, positions wrapped into [0, L)" + (
+                " x [0, B))" if dom.dimension == 3 else ")")
+    return f"{size}, H_d = {dom.height!r} m"
+
+
+def _wrap(x: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """Coordinates wrapped into [0, period) and the periods shifted (image flags), so
+    that ``wrapped + image * period`` is ``x`` up to round-off."""
+    image = np.floor(x / period)
+    w = x - image * period
+    low = w < 0.0                         # x / period rounded up to an integer
+    w[low] += period
+    image[low] -= 1.0
+    high = w >= period                    # x - image * period rounded up to the period
+    w[high] = 0.0
+    image[high] += 1.0
+    return w, image.astype(np.int64)
+
+
+def write_lammps_data(path: PathLike, positions: Any, radii: Any,
+                      lateral: Sequence[float] | None, *, density: Any,
+                      velocities: Any = None, spins: Any = None, height: float = 0.0,
+                      title: str = "", periodic: bool = False,
+                      cylinder_radius: float | None = None) -> Path:
     """Write particles given as plain arrays as a LAMMPS data file (``atom_style sphere``).
 
     The one LAMMPS writer of pypack (:func:`to_lammps` writes a Pack with it). ``Atoms #
@@ -100,13 +133,26 @@ def write_lammps_data(path: PathLike, positions: Any, radii: Any, lateral: Seque
     ``[-r_max, r_max]``. With ``velocities``, the ``Velocities`` section follows
     (``id vx vy vz wx wy wz``, m/s and rad/s; in 2D the spin is wz).
 
+    Containers: with ``periodic=True`` the lateral axes (x in 2D; x and y in 3D) are
+    periodic with periods L (and B): the box is exactly [0, L) (and [0, B)) there, the
+    positions are wrapped into it and every atom line ends with the image flags
+    ``ix iy iz`` (the periods a position was shifted by to wrap it; 0 0 0 for positions
+    already wrapped, as a periodic pack's are); load it with ``boundary p p f`` (3D) or
+    ``boundary p f p`` (2D). With ``cylinder_radius`` R (3D, ``lateral=None``) the
+    particles are in a vertical cylinder with its axis through x = y = 0: the box is x
+    and y in [-R, R] (the centres lie within R - r of the axis, so the box holds the
+    whole container) and a header comment gives R; the curved wall is not in the file
+    (``region ... cylinder z 0 0 R ...`` with ``fix wall/gran/region``). The box and
+    cylinder files have no image flags.
+
     Parameters
     ----------
     path : output file
     positions : (N, 2) or (N, 3) float64, m
     radii : (N,) float64, m
-    lateral : (dim - 1,) floats, m
-        Floor extents (L,) in 2D, (L, B) in 3D (``Domain.lateral``).
+    lateral : (dim - 1,) floats, m, or None for a cylinder
+        Floor extents (L,) in 2D, (L, B) in 3D (``Domain.lateral``); the periods with
+        ``periodic``.
     density : float or (N,) float64, kg/m^3
     velocities : (N, dim) float64, m/s, optional
     spins : (N,) float64 in 2D, (N, 3) in 3D, rad/s, optional
@@ -115,6 +161,10 @@ def write_lammps_data(path: PathLike, positions: Any, radii: Any, lateral: Seque
         Lowest top of the box (e.g. the domain's H_d).
     title : str
         The file's first line; a generic description if empty.
+    periodic : bool
+        Periodic lateral axes (a box only).
+    cylinder_radius : float, m, optional
+        R of a cylindrical container (3D; give ``lateral=None``).
 
     Returns
     -------
@@ -123,35 +173,70 @@ def write_lammps_data(path: PathLike, positions: Any, radii: Any, lateral: Seque
     Raises
     ------
     ParameterError
-        If the shapes do not agree (or ``spins`` is given without ``velocities``).
+        If the shapes do not agree (or ``spins`` is given without ``velocities``), or the
+        container is inconsistent (a cylinder with ``lateral`` or ``periodic``, or not 3D).
     """
-    pos = np.asarray(positions, dtype=np.float64)
+    pos = np.array(positions, dtype=np.float64)
     r = np.asarray(radii, dtype=np.float64).reshape(-1)
-    lat = [float(v) for v in lateral]
     n = r.size
-    if pos.ndim != 2 or pos.shape != (n, len(lat) + 1) or pos.shape[1] not in (2, 3):
-        raise ParameterError(f"positions must be (N, {len(lat) + 1}) with N = {n} radii and "
-                             f"{len(lat)} lateral extents, got shape {pos.shape}")
+    if cylinder_radius is not None:
+        big_r = float(cylinder_radius)
+        if lateral is not None or periodic:
+            raise ParameterError("a cylinder (cylinder_radius) takes lateral=None and no "
+                                 "periodic axes")
+        if not big_r > 0.0:
+            raise ParameterError(f"cylinder_radius must be > 0 m, got {big_r!r}")
+        lat: list[float] = []
+        dims = (3,)
+    elif lateral is None:
+        raise ParameterError("give lateral (L,) or (L, B), or cylinder_radius for a cylinder")
+    else:
+        lat = [float(v) for v in lateral]
+        dims = (len(lat) + 1,)
+    if pos.ndim != 2 or pos.shape[0] != n or pos.shape[1] not in dims or dims[0] not in (2, 3):
+        what = ("a cylinder is 3D" if cylinder_radius is not None else
+                f"{dims[0] - 1} lateral extents")
+        raise ParameterError(f"positions must be (N, {dims[0]}) with N = {n} radii and "
+                             f"{what}, got shape {pos.shape}")
     dim = pos.shape[1]
     rho = np.broadcast_to(np.asarray(density, dtype=np.float64), (n,)) if n else np.zeros(0)
     if spins is not None and velocities is None:
         raise ParameterError("spins are written only with velocities")
+    image = np.zeros((n, 3), dtype=np.int64)
+    if periodic:
+        for a in range(dim - 1):
+            pos[:, a], image[:, a] = _wrap(pos[:, a], lat[a])
     xyz = pos if dim == 3 else np.column_stack([pos, np.zeros(n)])
     top = max(float(height), float(np.max(pos[:, -1] + r)) if n else 0.0)
-    if dim == 2:
+    if cylinder_radius is not None:
+        bounds = [(-big_r, big_r), (-big_r, big_r), (0.0, top)]
+    elif dim == 2:
         rmax = float(r.max()) if n else (float(height) or 1.0)
         bounds = [(0.0, lat[0]), (0.0, top), (-rmax, rmax)]
     else:
         bounds = [(0.0, lat[0]), (0.0, lat[1]), (0.0, top)]
     ids = np.arange(1, n + 1)
     lines = [title or f"LAMMPS data file: {n} particles, {dim}D (atom_style sphere, units si)",
-             "", f"{n} atoms", "1 atom types", ""]
+             ""]
+    if cylinder_radius is not None:
+        lines += [f"# cylinder: radius R = {big_r!r} m, axis x = y = 0 along z, floor z = 0; "
+                  "boundary f f f, the wall is not in the file (region cylinder z 0 0 R ...)",
+                  ""]
+    elif periodic:
+        axes = "x" if dim == 2 else "x y"
+        lines += [f"# periodic {axes} (boundary {'p f p' if dim == 2 else 'p p f'}): "
+                  f"positions wrapped into the box, image flags ix iy iz", ""]
+    lines += [f"{n} atoms", "1 atom types", ""]
     for (lo, hi), ax in zip(bounds, "xyz", strict=True):
         lines.append(f"{lo!r} {hi!r} {ax}lo {ax}hi")
     lines += ["", "Atoms # sphere", ""]
     text = "\n".join(lines) + "\n"
-    text += _rows([ids, np.ones(n, dtype=np.int64), 2.0 * r, rho, *xyz.T],
-                  ["%d", "%d"] + ["%.17g"] * 5)
+    columns = [ids, np.ones(n, dtype=np.int64), 2.0 * r, rho, *xyz.T]
+    formats = ["%d", "%d"] + ["%.17g"] * 5
+    if periodic:
+        columns += list(image.T)
+        formats += ["%d"] * 3
+    text += _rows(columns, formats)
     if velocities is not None:
         v = np.asarray(velocities, dtype=np.float64)
         if v.shape != (n, dim):
@@ -184,18 +269,26 @@ def to_lammps(pack: Any, path: PathLike, *, velocities: bool = False) -> Path:
     (``id vx vy vz wx wy wz``, m/s and rad/s; in 2D the spin is wz). The writer is
     :func:`write_lammps_data`, for particles given as plain arrays.
 
+    A periodic box (``domain.periodic``): the box is exactly [0, L) along x (and
+    [0, B) along y in 3D), the pack's positions are already wrapped into it, and every
+    atom line ends with the image flags ``0 0 0``. A cylinder (``domain.shape =
+    "cylinder"``): the box is x and y in [-R, R] around the axis x = y = 0, and a
+    header comment gives R.
+
     Load it with::
 
         units       si
         atom_style  sphere
         dimension   3            # or, for a 2D pack: dimension 2
-        boundary    f f f        #                    boundary  f f p
+        boundary    f f f        # 2D: f f p; periodic box: p p f (2D: p f p)
         read_data   pack.data
         comm_modify vel yes      # granular pair styles need ghost velocities
         # 2D only: fix 2d all enforce2d (keeps z = 0 and the motion in the plane)
 
     LAMMPS requires a periodic z in 2D, hence ``p`` for z; the walls are not in the
-    file: add them with ``fix wall/gran`` (e.g. ``xplane 0 L``, ``zplane 0 NULL``).
+    file: add them with ``fix wall/gran`` (e.g. ``xplane 0 L``, ``zplane 0 NULL``), or
+    for a cylinder ``region die cylinder z 0 0 R 0 H side in units box`` and
+    ``fix wall/gran/region ... region die``.
 
     Parameters
     ----------
@@ -215,8 +308,10 @@ def to_lammps(pack: Any, path: PathLike, *, velocities: bool = False) -> Path:
         vel = np.asarray(pack.velocities, dtype=np.float64).reshape(n, dom.dimension)
         spins = pack.spins
     return write_lammps_data(
-        path, pack.positions, pack.radii, dom.lateral, density=pack.scene.particles.density,
-        velocities=vel, spins=spins, height=float(dom.height),
+        path, pack.positions, pack.radii, None if dom.cylinder else dom.lateral,
+        density=pack.scene.particles.density, velocities=vel, spins=spins,
+        height=float(dom.height), periodic=bool(dom.periodic),
+        cylinder_radius=float(dom.radius) if dom.cylinder else None,
         title=f"LAMMPS data file: {_description(pack)} (atom_style sphere, units si)")
 
 
@@ -319,8 +414,7 @@ def to_csv(pack: Any, path: PathLike) -> Path:
     layer = np.asarray(pack.layer if getattr(pack, "layer", None) is not None
                        else np.zeros(n), dtype=np.int64)
     axes = "xyz"[:dim]
-    extent = f"L = {dom.length!r} m" + (f", B = {dom.width!r} m" if dim == 3 else "")
-    header = (f"# {_description(pack)}; {extent}, H_d = {dom.height!r} m\n"
+    header = (f"# {_description(pack)}; {_extent(dom)}\n"
               f"# units: {', '.join(axes)} and radius in m (suffix _m); id 1-based; "
               "layer 0-based (RSA layer of the particle)\n"
               f"id,{','.join(a + '_m' for a in axes)},radius_m,layer\n")

@@ -7,7 +7,13 @@ the ``scene_toml`` attribute. Variables: ``x``, ``y`` (, ``z``) positions (m),
 rotations ``spin`` (2D, rad/s) or ``spin_x``, ``spin_y``, ``spin_z`` (3D); per layer
 ``layer_added``, ``layer_height``, ``layer_height_max``, ``layer_kinetic_energy``,
 ``layer_wall_time``, ``layer_steps``, ``layer_tries``; scalars ``phi`` and the
-``info`` entries as attributes.
+``info`` entries as attributes. Global attributes describing the scene at a glance
+(for ``ncdump -h``; the scene itself is read from ``scene_toml``): ``dimension``
+(2 or 3), ``domain_shape`` (``"box"`` or ``"cylinder"``), ``domain_radius`` (R, m; a
+cylinder only, absent for a box), ``periodic`` (1 for a periodic box, else 0; in a
+periodic box the positions are wrapped into [0, L) (and [0, B))) and ``size_law``
+(``particles.distribution``). Files written before these attributes existed read the
+same.
 
 Reading and writing safely: :func:`open_pypack_dataset` opens a pack or study file and
 refuses, naming the file, one that pypack did not write or of the other kind;
@@ -91,7 +97,30 @@ def pack_to_dataset(pack: Any) -> xr.Dataset:
     attrs["scene_toml"] = pack.scene.to_toml()
     attrs["info_json"] = json.dumps(pack.info)
     attrs["dimension"] = dim
+    attrs.update(scene_attributes(pack.scene))
     return xr.Dataset(data, attrs=attrs)
+
+
+def scene_attributes(scene: Scene) -> dict[str, Any]:
+    """The scene at a glance, as global attributes of a pack file.
+
+    Parameters
+    ----------
+    scene : Scene
+
+    Returns
+    -------
+    dict with ``domain_shape`` (``"box"`` or ``"cylinder"``), ``domain_radius`` (R, m,
+    only for a cylinder: a box has no such attribute), ``periodic`` (0 or 1) and
+    ``size_law`` (``particles.distribution``).
+    """
+    dom = scene.domain
+    attrs: dict[str, Any] = {"domain_shape": str(dom.shape)}
+    if dom.cylinder:
+        attrs["domain_radius"] = float(dom.radius)
+    attrs["periodic"] = int(bool(dom.periodic))
+    attrs["size_law"] = str(scene.particles.distribution)
+    return attrs
 
 
 def pack_fields(ds: xr.Dataset) -> dict[str, Any]:
@@ -442,9 +471,9 @@ def pack_size_bound(scene: Scene) -> int:
     r = scene.particles.r_min
     height = dom.height + scene.layers.thickness
     if dim == 2:
-        count = 0.9069 * dom.length * height / (math.pi * r * r)
+        count = 0.9069 * dom.floor_area * height / (math.pi * r * r)
     else:
-        count = 0.7405 * dom.length * float(dom.width) * height / (4.0 / 3.0 * math.pi * r**3)
+        count = 0.7405 * dom.floor_area * height / (4.0 / 3.0 * math.pi * r**3)
     variables = 2 * dim + 2 + (1 if dim == 2 else 3)
     layers = math.ceil(height / scene.layers.thickness) + 1
     return int(8 * math.ceil(count) * variables + 8 * len(_LAYER_VARS) * layers

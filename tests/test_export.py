@@ -7,9 +7,11 @@ import base64
 import importlib.util
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
+import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -220,6 +222,169 @@ def test_lammps_reads_the_data_file(pack: pypack.Pack, tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------------------
+# LAMMPS: containers (periodic box, cylinder)
+# ---------------------------------------------------------------------------------------
+
+CONTAINERS = {
+    "periodic2d": {"domain": {"dimension": 2, "length": 0.2, "height": 0.06, "periodic": True},
+                   "layers": {"thickness": 0.06}},
+    "periodic3d": {"domain": {"dimension": 3, "length": 0.12, "width": 0.1, "height": 0.04,
+                              "periodic": True},
+                   "layers": {"thickness": 0.04, "density": 0.25}},
+    "cylinder": {"domain": {"dimension": 3, "shape": "cylinder", "radius": 0.06,
+                            "height": 0.04},
+                 "layers": {"thickness": 0.04, "density": 0.25}},
+}
+
+
+@pytest.fixture(scope="module", params=list(CONTAINERS))
+def container_pack(request: pytest.FixtureRequest) -> pypack.Pack:
+    """About a hundred particles of r = 1 cm in a periodic box or a cylinder (~0.1 s)."""
+    data = {**CONTAINERS[request.param], "particles": {"radius": 0.01},
+            "dynamics": {"settle_time": 0.2}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", pypack.UnsettledPackWarning)
+        return pypack.generate(pypack.Scene.from_dict(data), seed=1)
+
+
+def comments(path: Path) -> list[str]:
+    """The comment lines of the data file's header (before the Atoms section)."""
+    head = path.read_text().split("Atoms")[0].splitlines()[1:]
+    return [line for line in head if line.startswith("#")]
+
+
+def test_lammps_container_bounds_and_image_flags(container_pack: pypack.Pack,
+                                                 tmp_path: Path) -> None:
+    """Periodic: the box is exactly [0, L) x [0, B) and every atom line ends with the
+    image flags 0 0 0; cylinder: x and y in [-R, R], R in a header comment, no flags."""
+    pack = container_pack
+    dom = pack.scene.domain
+    path = export.to_lammps(pack, tmp_path / "pack.data")
+    d = parse_lammps(path)
+    n, dim = len(pack.radii), dom.dimension
+    atoms, box = d["Atoms"], d["box"]
+    assert isinstance(atoms, np.ndarray) and isinstance(box, dict) and d["atoms"] == n
+    pos = xyz(pack)
+    np.testing.assert_array_equal(atoms[:, 4:7], pos)
+    top = float(np.max(pos[:, dim - 1] + pack.radii))
+    if dom.cylinder:
+        assert atoms.shape == (n, 7)                                 # no image flags
+        assert box == {"x": (-0.06, 0.06), "y": (-0.06, 0.06), "z": (0.0, top)}
+        (note,) = comments(path)
+        assert "radius R = 0.06 m" in note and "boundary f f f" in note
+        assert np.all(np.hypot(pos[:, 0], pos[:, 1]) < 0.06)         # inside [-R, R]^2
+    else:
+        assert atoms.shape == (n, 10)
+        np.testing.assert_array_equal(atoms[:, 7:10], 0)              # wrapped: 0 0 0
+        (note,) = comments(path)
+        if dim == 3:
+            assert box == {"x": (0.0, 0.12), "y": (0.0, 0.1), "z": (0.0, top)}
+            assert "boundary p p f" in note
+        else:
+            assert box["x"] == (0.0, 0.2) and box["y"] == (0.0, top)  # type: ignore[index]
+            assert "boundary p f p" in note
+        for axis, period in enumerate(dom.lateral):
+            assert np.all((pos[:, axis] >= 0.0) & (pos[:, axis] < period))
+        vel = parse_lammps(export.to_lammps(pack, tmp_path / "v.data", velocities=True))
+        np.testing.assert_array_equal(vel["Atoms"], atoms)  # type: ignore[arg-type]
+        assert vel["Velocities"].shape == (n, 7)  # type: ignore[union-attr]
+
+
+def test_lammps_array_writer_wraps_periodic_positions(tmp_path: Path) -> None:
+    """Positions outside [0, L) x [0, B) are wrapped and their image flags count the
+    periods: x = -0.25 in L = 1 is 0.75 with ix = -1, y = 4.5 in B = 2 is 0.5 with
+    iy = 2; z is never wrapped; -1e-18 wraps to 0 (not to L, rounded) with ix = 0."""
+    pos = np.array([[-0.25, 4.5, 0.5], [1.5, -2.0, 0.25], [0.5, 1.0, 0.125],
+                    [-1e-18, 0.0, 0.75]])
+    r = np.full(4, 0.01)
+    d = parse_lammps(export.write_lammps_data(tmp_path / "w.data", pos, r, (1.0, 2.0),
+                                              density=1000.0, periodic=True))
+    atoms = d["Atoms"]
+    assert isinstance(atoms, np.ndarray)
+    np.testing.assert_array_equal(atoms[:, 4:7], [[0.75, 0.5, 0.5], [0.5, 0.0, 0.25],
+                                                  [0.5, 1.0, 0.125], [0.0, 0.0, 0.75]])
+    np.testing.assert_array_equal(atoms[:, 7:10], [[-1, 2, 0], [1, -1, 0], [0, 0, 0],
+                                                   [0, 0, 0]])
+    assert d["box"] == {"x": (0.0, 1.0), "y": (0.0, 2.0), "z": (0.0, 0.76)}
+    np.testing.assert_array_equal(pos[0], [-0.25, 4.5, 0.5])           # input untouched
+    d2 = parse_lammps(export.write_lammps_data(tmp_path / "w2.data", [[2.25, 0.5]], [0.01],
+                                               (1.0,), density=1000.0, periodic=True))
+    np.testing.assert_array_equal(d2["Atoms"][:, 4:10],  # type: ignore[index]
+                                  [[0.25, 0.5, 0.0, 2, 0, 0]])
+
+
+def test_lammps_array_writer_cylinder_and_bad_containers(tmp_path: Path) -> None:
+    pos = np.array([[0.05, -0.02, 0.01], [-0.03, 0.04, 0.03]])
+    r = np.array([0.01, 0.005])
+    path = export.write_lammps_data(tmp_path / "c.data", pos, r, None, density=1000.0,
+                                    cylinder_radius=0.25, height=0.1)
+    d = parse_lammps(path)
+    assert d["box"] == {"x": (-0.25, 0.25), "y": (-0.25, 0.25), "z": (0.0, 0.1)}
+    assert "radius R = 0.25 m" in comments(path)[0]
+    bad = [({"lateral": (1.0, 1.0), "cylinder_radius": 0.25}, "lateral=None"),
+           ({"lateral": None, "cylinder_radius": 0.25, "periodic": True}, "no periodic"),
+           ({"lateral": None}, "cylinder_radius for a cylinder"),
+           ({"lateral": None, "cylinder_radius": 0.0}, "must be > 0")]
+    for kwargs, match in bad:
+        with pytest.raises(pypack.ParameterError, match=match):
+            export.write_lammps_data(tmp_path / "x.data", pos, r, density=1000.0, **kwargs)
+    with pytest.raises(pypack.ParameterError, match="a cylinder is 3D"):
+        export.write_lammps_data(tmp_path / "x.data", pos[:, :2], r, None, density=1000.0,
+                                 cylinder_radius=0.25)
+
+
+def run_lammps(script: list[str], folder: Path) -> str:
+    """Run a LAMMPS input in ``folder``; its screen output (the run must succeed)."""
+    (folder / "in.check").write_text("\n".join(script) + "\n")
+    cmd, env = lammps_command()  # type: ignore[misc]
+    run = subprocess.run([*cmd, "-in", "in.check", "-log", "none", "-nocite"], cwd=folder,
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    assert "ERROR" not in run.stdout and "Lost atoms" not in run.stdout
+    return run.stdout
+
+
+@pytest.mark.skipif(lammps_command() is None, reason="LAMMPS (lmp) is not installed")
+def test_lammps_reads_container_exports(container_pack: pypack.Pack, tmp_path: Path) -> None:
+    """LAMMPS reads a periodic export with ``boundary p p f`` (2D: ``p f p``) and a
+    cylinder export in a ``boundary f f f`` box; the cylinder's wall as a region with
+    ``fix wall/gran/region`` (the README's lines) and a periodic bed on a
+    ``fix wall/gran ... zplane`` floor run 10 steps, every atom kept."""
+    pack = container_pack
+    dom = pack.scene.domain
+    dim = dom.dimension
+    data = export.to_lammps(pack, tmp_path / "pack.data", velocities=True)
+    law = "hertz/material 1.0e8 0.7 0.25 damping coeff_restitution tangential " \
+          "linear_nohistory 1.0 0.2"
+    top = parse_lammps(data)["box"]["z" if dim == 3 else "y"][1]  # type: ignore[index]
+    if dom.cylinder:
+        boundary = "f f f"
+        walls = [f"region die cylinder z 0.0 0.0 {dom.radius!r} 0.0 {top!r} side in "
+                 "units box open 2",
+                 f"fix walls all wall/gran/region granular {law} region die"]
+    else:
+        boundary = "p p f" if dim == 3 else "p f p"
+        walls = [f"fix floor all wall/gran granular {law} {'zplane' if dim == 3 else 'yplane'}"
+                 " 0.0 NULL"]
+    dump = tmp_path / "atoms.dump"
+    out = run_lammps([
+        "units si", f"dimension {dim}", f"boundary {boundary}", "atom_style sphere",
+        f"read_data {data}", "comm_modify vel yes",
+        "pair_style granular", f"pair_coeff * * {law}", *walls,
+        "fix move all nve/sphere", *(["fix 2d all enforce2d"] if dim == 2 else []),
+        f"fix down all gravity 9.81 vector 0 {-1 if dim == 2 else 0} {-1 if dim == 3 else 0}",
+        "timestep 1.0e-6",
+        f"write_dump all custom {dump} id x y z modify sort id format float %.17g",
+        "run 10",
+    ], tmp_path)
+    n = len(pack.radii)
+    assert f"  {n} atoms" in out
+    assert re.search(rf"Loop time of .* for 10 steps with {n} atoms", out)
+    atoms = np.loadtxt(dump, skiprows=9)
+    np.testing.assert_allclose(atoms[:, 1:4], xyz(pack), rtol=1e-15, atol=1e-300)
+
+
+# ---------------------------------------------------------------------------------------
 # VTK
 # ---------------------------------------------------------------------------------------
 
@@ -334,3 +499,60 @@ def test_export_dispatch_and_netcdf_input(tmp_path: Path) -> None:
         export.export(pack, "xyz", tmp_path / "x")
     with pytest.raises(pypack.ParameterError, match="Pack"):
         export.to_csv(object(), tmp_path / "x.csv")
+
+
+# ---------------------------------------------------------------------------------------
+# The figure of `pypack pack --plot` and its --color-by
+# ---------------------------------------------------------------------------------------
+
+
+def pixels_of(png: Path, colour: tuple[float, ...]) -> int:
+    """How many pixels of the PNG have this RGB colour (to 0.02)."""
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(png)[..., :3]
+    return int(np.sum(np.all(np.abs(img - np.asarray(colour[:3])) < 0.02, axis=-1)))
+
+
+@pytest.mark.parametrize("color_by", [None, "radius", "layer", "height"])
+def test_pack_command_color_by(tmp_path: Path, color_by: str | None) -> None:
+    """``pypack pack --plot`` on discs of one radius (faults.SCENE): by radius (the
+    default in 2D) every disc has one colour, viridis(0.1); by layer the tab10 colours
+    of layers 0 and 1; by height viridis up to 0.9 (the highest disc)."""
+    import contextlib
+    import io as text_io
+
+    import matplotlib.pyplot as plt
+    from faults import SCENE
+
+    from pypack.cli import main
+
+    (tmp_path / "scene.toml").write_text(SCENE)
+    png = tmp_path / "pack.png"
+    args = ["pack", str(tmp_path / "scene.toml"), "-q", "--plot", str(png)]
+    with contextlib.redirect_stdout(text_io.StringIO()):
+        assert main(args + (["--color-by", color_by] if color_by else [])) == 0
+    viridis, tab10 = plt.get_cmap("viridis"), plt.get_cmap("tab10")
+    found = {name: pixels_of(png, colour) for name, colour in
+             {"low": viridis(0.1), "high": viridis(0.9), "layer0": tab10(0),
+              "layer1": tab10(1)}.items()}
+    disc = 1000              # pixels: a disc (r = 1 cm, L = 0.3 m) is ~60 px across
+    if color_by in (None, "radius"):
+        assert found["low"] > 20 * disc and found["high"] == found["layer1"] == 0
+    elif color_by == "layer":
+        assert found["layer0"] > 5 * disc and found["layer1"] > 5 * disc
+        assert found["low"] == 0
+    else:
+        assert 0 < found["high"] < found["low"] and found["layer1"] == 0
+
+
+def test_pack_command_color_by_refuses_other_values(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]
+                                                    ) -> None:
+    from pypack.cli import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["pack", str(tmp_path / "scene.toml"), "--plot", "x.png", "--color-by", "speed"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'speed'" in err and "'radius', 'layer', 'height'" in err

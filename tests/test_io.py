@@ -5,6 +5,7 @@ altered files, a full tmpfs, a read-only bind mount, a path under a regular file
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import netCDF4
@@ -299,3 +300,75 @@ def test_check_output_refuses_an_input_by_any_spelling(tmp_path: Path) -> None:
 def test_pack_size_bound_is_above_the_file(pack_file: Path) -> None:
     scene = pypack.Scene.from_toml_text(SCENE)
     assert pack_file.stat().st_size < io.pack_size_bound(scene) < 20 * pack_file.stat().st_size
+
+
+# ------------------------------------------------------------- the scene at a glance
+
+SCENES = {
+    "box": (SCENE, {"domain_shape": "box", "periodic": 0, "size_law": "congruent"}),
+    "periodic": (SCENE.replace("height = 0.12", "height = 0.12\nperiodic = true").replace(
+        "radius = 0.01", 'distribution = "uniform"\nmin = 0.008\nmax = 0.012'),
+        {"domain_shape": "box", "periodic": 1, "size_law": "uniform"}),
+    "cylinder": ("""\
+[domain]
+dimension = 3
+shape = "cylinder"
+radius = 0.06
+height = 0.04
+
+[particles]
+distribution = "lognormal"
+median = 0.01
+sigma = 0.1
+min = 0.008
+max = 0.012
+
+[layers]
+thickness = 0.04
+density = 0.25
+
+[dynamics]
+settle_time = 0.2
+""", {"domain_shape": "cylinder", "domain_radius": 0.06, "periodic": 0,
+      "size_law": "lognormal"}),
+}
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_pack_file_attributes_name_the_container_and_the_size_law(tmp_path: Path,
+                                                                  name: str) -> None:
+    """Global attributes read with netCDF4 itself: domain_shape, domain_radius (a
+    cylinder only, absent for a box), periodic 0/1 and size_law, beside scene_toml; the
+    round trip stays exact."""
+    text, expected = SCENES[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", pypack.UnsettledPackWarning)
+        pack = pypack.generate(pypack.Scene.from_toml_text(text), seed=2)
+    path = tmp_path / "pack.nc"
+    pack.to_netcdf(path)
+    with netCDF4.Dataset(path) as nc:
+        attrs = {key: nc.getncattr(key) for key in nc.ncattrs()}
+    assert {key: attrs.get(key) for key in expected} == expected
+    assert ("domain_radius" in attrs) == (name == "cylinder")
+    assert "scene_toml" in attrs and attrs["dimension"] == (3 if name == "cylinder" else 2)
+    back = pypack.Pack.from_netcdf(path)
+    assert back.scene == pack.scene and back.phi == pack.phi
+    for field in ("positions", "radii", "velocities", "spins", "layer"):
+        np.testing.assert_array_equal(getattr(back, field), getattr(pack, field))
+    assert back.to_dataset().attrs.keys() == pack.to_dataset().attrs.keys()
+
+
+def test_a_pack_file_without_the_new_attributes_still_reads(tmp_path: Path,
+                                                            pack_file: Path) -> None:
+    """A file written before domain_shape, domain_radius, periodic and size_law existed:
+    the scene comes from scene_toml."""
+    old = tmp_path / "old.nc"
+    old.write_bytes(pack_file.read_bytes())
+    with netCDF4.Dataset(old, "a") as nc:
+        for key in ("domain_shape", "periodic", "size_law"):
+            nc.delncattr(key)
+        assert "domain_radius" not in nc.ncattrs()
+    io.verify_dataset(old)
+    back, new = pypack.Pack.from_netcdf(old), pypack.Pack.from_netcdf(pack_file)
+    assert back.scene == new.scene == pypack.Scene.from_toml_text(SCENE)
+    np.testing.assert_array_equal(back.positions, new.positions)
