@@ -1,6 +1,7 @@
 """Parameter studies: the full product of sweeps over scene keys, ``packs`` packs per
-cell, run as independent tasks (local processes or a Dask cluster), each finished pack
-written durably at once, combined into one netCDF ensemble (its schema is in the README).
+cell, run as independent tasks (in this process, local worker processes or a Dask
+cluster), each finished pack written at once to its part file, combined into one netCDF
+ensemble (its schema is in the README).
 
 Study TOML (paths relative to the study file)::
 
@@ -16,90 +17,39 @@ Study TOML (paths relative to the study file)::
 Pack ``k`` of the cell with sweep indices ``(i, j, ...)`` draws its random numbers from
 ``SeedSequence(seed, spawn_key=(i, j, ..., k))``: its result does not depend on the
 order, the worker or the executor it ran on.
+
+The modules of a study: :mod:`pypack.parts` (part files, fingerprints, checks, the
+lock), :mod:`pypack.executors` (serial, local pool, Dask; interrupts and retries),
+:mod:`pypack.ensemble` (measures, the combined dataset).
 """
 
 from __future__ import annotations
 
 import itertools
 import json
-import math
 import os
+import shlex
 import sys
 import tomllib
-from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
-from multiprocessing import get_context
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import psutil
 import xarray as xr
 
-from ._version import __version__
-from .analysis import CONTACT_TOLERANCE, coordination, fabric, hexatic, steinhardt
-from .errors import ParameterError, PypackError
-from .io import AXES, global_attributes, write_dataset
+from .ensemble import PACK_SCALARS, cell_pack, combine, pack_measures, summary
+from .errors import ParameterError, PypackError, RunInterrupted
+from .executors import Outcome, Stop, Task, interrupts, run_dask, run_pool, run_serial
+from .io import open_pypack_dataset, write_dataset
+from .parts import TMP_SUFFIX, StudyLock, check_part, fingerprint, parts_dir, write_part
 from .scene import Scene, set_dotted
 
-#: Per-pack scalars of the ensemble: name -> (info key, units, long name).
-PACK_SCALARS = {
-    "phi": (None, "1", "packing density below H_d (eq. 22 of the paper)"),
-    "n_particles": ("n_particles", "1", "number of particles"),
-    "n_layers": ("n_layers", "1", "number of layers"),
-    "height": ("height", "m", "bed height by the stop rule"),
-    "height_max": ("height_max", "m", "max(z + r) of the pack"),
-    "wall_time": ("wall_time_s", "s", "wall-clock time to generate the pack"),
-    "steps": ("steps", "1", "time steps in all settling stages"),
-    "particle_steps": ("particle_steps", "1", "sum over steps of the particles moved"),
-    "max_overlap": ("max_overlap", "1", "largest overlap / smaller radius during the run"),
-    "kinetic_energy": ("kinetic_energy", "J", "kinetic energy at the end of the last stage"),
-}
-
-
-def pack_measures(pack: Any, *, tolerance: float = CONTACT_TOLERANCE
-                  ) -> dict[str, tuple[float, str, str]]:
-    """The per-pack structure measures of the ensemble: name -> (value, units, long_name).
-
-    Computed with :mod:`pypack.analysis`; the study writes each as a dataset variable of
-    that name (see :func:`combine`).
-
-    ``coordination``, ``coordination_no_rattlers``, ``rattler_fraction``,
-    ``fabric_anisotropy``; in 2D ``psi6`` (mean |psi6(i)|, 6 nearest neighbours) and
-    ``psi6_global`` (|<psi6>|); in 3D ``q6`` (mean q6(i), 12 nearest neighbours) and
-    ``q6_global`` (Steinhardt's global Q6); ``crystalline_fraction`` (|psi6| >= 0.7 in
-    2D; ten Wolde's >= 7 solid bonds in 3D). Units follow CF: ``"1"`` is dimensionless.
-    """
-    dim = int(np.asarray(pack.positions).shape[1])
-    c = coordination(pack, tolerance=tolerance)
-    f = fabric(pack, tolerance=tolerance)
-    tol = f"contacts: gap <= {tolerance:g} min(r_i, r_j)"
-    out: dict[str, tuple[float, str, str]] = {
-        "coordination": (c.mean, "1", f"mean coordination number, all particles ({tol})"),
-        "coordination_no_rattlers": (
-            c.mean_no_rattlers, "1",
-            "mean coordination number without rattlers (fewer than dim + 1 contacts, "
-            "walls counted)"),
-        "rattler_fraction": (c.rattler_fraction, "1", "fraction of rattlers"),
-        "fabric_anisotropy": (f.anisotropy, "1", "contact-normal fabric anisotropy a"),
-    }
-    if dim == 2:
-        h = hexatic(pack)
-        out["psi6"] = (h.mean, "1", "mean local hexatic order |psi6|, 6 nearest neighbours")
-        out["psi6_global"] = (h.global_order, "1",
-                              "global hexatic order |<psi6>|, 6 nearest neighbours")
-        out["crystalline_fraction"] = (h.crystalline_fraction, "1",
-                                       "fraction of particles with |psi6| >= 0.7")
-    else:
-        s = steinhardt(pack, l=6)
-        out["q6"] = (s.mean, "1", "mean local Steinhardt order q6, 12 nearest neighbours")
-        out["q6_global"] = (s.global_order, "1",
-                            "global Steinhardt order Q6, 12 nearest neighbours")
-        out["crystalline_fraction"] = (
-            s.crystalline_fraction, "1",
-            "fraction of crystalline particles (ten Wolde: >= 7 solid q6 bonds of 12)")
-    return {k: (float(v), u, n) for k, (v, u, n) in out.items()}
-
+__all__ = ["PACK_SCALARS", "Cell", "Study", "Sweep", "Task", "cell_pack", "combine",
+           "open_study", "pack_measures", "parts_dir", "plan", "run_study", "summary"]
 
 @dataclass(frozen=True)
 class Sweep:
@@ -123,16 +73,24 @@ class Cell:
         return "c" + "-".join(str(i) for i in self.index) if self.index else "c"
 
 
-@dataclass(frozen=True)
-class Task:
-    """One pack to generate: picklable, self-contained."""
+def _same(value: Any) -> Any:
+    """A key under which sweep values that make the same coordinate compare equal."""
+    if isinstance(value, bool):
+        return ("bool", value)
+    if isinstance(value, int | float):
+        return ("number", float(value))
+    if isinstance(value, str):
+        return ("str", value)
+    return ("other", json.dumps(value, sort_keys=True, default=str))
 
-    cell_index: tuple[int, ...]
-    pack: int
-    scene_toml: str
-    seed: int
-    part: str
-    threads: int
+
+def _refuse_duplicates(key: str, values: list[Any]) -> None:
+    seen: set[Any] = set()
+    for value in values:
+        if _same(value) in seen:
+            raise ParameterError(f"sweep {key!r} has the value {value!r} more than once; "
+                                 "every value of a sweep must differ")
+        seen.add(_same(value))
 
 
 def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
@@ -153,12 +111,14 @@ class Study:
     seed: int
     sweeps: tuple[Sweep, ...]
     text: str = ""
+    source: str = ""       # the study file, when read from one (for messages)
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Study:
         path = Path(path)
         text = path.read_text()
-        return cls.from_dict(tomllib.loads(text), path.parent, text)
+        study = cls.from_dict(tomllib.loads(text), path.parent, text)
+        return replace(study, source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], root: str | os.PathLike[str] = ".",
@@ -181,6 +141,7 @@ class Study:
             if isinstance(value, list):
                 if not value:
                     raise ParameterError(f"sweep {key!r} has no values")
+                _refuse_duplicates(key, value)
                 sweeps.append(Sweep(key.split(".")[-1], tuple(value),
                                     tuple({key: v} for v in value)))
             elif isinstance(value, dict):
@@ -242,28 +203,8 @@ class Study:
         return tuple(len(s.labels) for s in self.sweeps)
 
 
-def _run_task(task: Task) -> dict[str, Any]:
-    """Generate one pack and write it durably to its part file (runs in a worker)."""
-    from .generate import generate
-
-    scene = Scene.from_toml_text(task.scene_toml)
-    seed = np.random.SeedSequence(task.seed, spawn_key=(*task.cell_index, task.pack))
-    pack = generate(scene, seed=seed, threads=task.threads)
-    ds = pack.to_dataset()
-    ds.attrs["measures_json"] = json.dumps(pack_measures(pack))
-    ds.attrs["cell_index"] = json.dumps(list(task.cell_index))
-    ds.attrs["pack"] = task.pack
-    write_dataset(ds, task.part)
-    return {"part": task.part, "phi": pack.phi, "wall_time_s": pack.info["wall_time_s"]}
-
-
-def parts_dir(out: str | os.PathLike[str]) -> Path:
-    """Folder of the per-pack part files of the study written to ``out``."""
-    out = Path(out)
-    return out.with_name(out.name + ".parts")
-
-
 def plan(study: Study, out: str | os.PathLike[str], threads: int = 1) -> list[Task]:
+    """The tasks of the study written to ``out``: one per pack, in cell order."""
     folder = parts_dir(out)
     tasks = []
     for cell in study.cells():
@@ -281,207 +222,177 @@ def _progress(total: int, initial: int) -> Any:
     return tqdm(total=total, initial=initial, unit="pack", desc="study", file=sys.stderr)
 
 
-def _execute(tasks: list[Task], workers: int, scheduler: Any, bar: Any) -> list[str]:
-    """Run the tasks; a failed pack does not stop the others. Returns the failures."""
-    failures: list[str] = []
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the system has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return psutil.cpu_count() or 1
 
-    def done(task: Task, get: Any) -> None:
-        try:
-            result = get()
-        except PypackError as exc:
-            failures.append(f"{Path(task.part).stem}: {exc}")
-            return
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix_str(f"last phi = {result['phi']:.4f}")
 
-    if scheduler is not None:
-        from dask.distributed import Client
-        from dask.distributed import as_completed as dask_completed
+def _names(tasks: list[Task], limit: int = 6) -> str:
+    shown = ", ".join(t.name for t in tasks[:limit])
+    return shown + (f" and {len(tasks) - limit} more" if len(tasks) > limit else "")
 
-        own = not isinstance(scheduler, Client)
-        client = Client(scheduler) if own else scheduler
-        try:
-            futures = {client.submit(_run_task, t, pure=False): t for t in tasks}
-            for fut in dask_completed(futures):
-                done(futures[fut], fut.result)
-        finally:
-            if own:
-                client.close()
-    elif workers <= 1:
-        for t in tasks:
-            done(t, lambda t=t: _run_task(t))
-    else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(_run_task, t): t for t in tasks}
-            for fut in as_completed(futures):
-                done(futures[fut], fut.result)
-    return failures
+
+def _triage(tasks: list[Task], folder: Path, log: Callable[[str], None]) -> list[Task]:
+    """The tasks whose part is missing, stale or damaged; says how many and why."""
+    groups: dict[str, list[Task]] = {}
+    todo = []
+    for t in tasks:
+        verdict = check_part(t.part, fingerprint(t.scene_toml, t.seed, t.spawn_key))
+        if verdict.state == "damaged":
+            log(f"damaged part {t.part}: {verdict.reason}; it is run again")
+        if verdict.state != "ok":
+            key = f"stale {verdict.reason}" if verdict.state == "stale" else verdict.state
+            groups.setdefault(key, []).append(t)
+            todo.append(t)
+    known = {Path(t.part).name for t in tasks}
+    strays = [p.name for p in folder.glob("*.nc") if p.name not in known]
+    why = "; ".join(f"{len(g)} {key} ({_names(g)})" for key, g in groups.items())
+    log(f"resume: {len(tasks) - len(todo)} of {len(tasks)} packs are finished and current"
+        + (f"; running {len(todo)} again: {why}" if todo else ""))
+    if strays:
+        log(f"{len(strays)} part files in {folder} belong to no pack of this study and are "
+            f"left alone (e.g. {strays[0]})")
+    return todo
+
+
+def _resume_command(study: Study, out: str | os.PathLike[str], workers: int,
+                    scheduler: Any, threads: int) -> str:
+    if not study.source:
+        return "run_study(..., resume=True) with the same study and output"
+    cmd = ["pypack", "study", study.source, "-o", str(out)]
+    if isinstance(scheduler, str):
+        cmd += ["--scheduler", scheduler]
+    elif workers > 1:
+        cmd += ["--workers", str(workers)]
+    if threads != 1:
+        cmd += ["--threads", str(threads)]
+    return shlex.join([*cmd, "--resume"])
 
 
 def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str],
               workers: int = 1, scheduler: Any = None, resume: bool = False,
-              threads: int = 1) -> xr.Dataset:
+              threads: int = 1, *, retries: int = 2,
+              log: Callable[[str], None] | None = None) -> xr.Dataset:
     """Run a study and write its ensemble to ``out`` (netCDF).
 
     Parameters
     ----------
     study : path of a study TOML, or a Study
-    out : path of the combined netCDF file; per-pack part files go to ``out.parts/``
-    workers : local worker processes (one pack per task)
+    out : path of the combined netCDF file; per-pack part files go to ``out.parts/``,
+        and ``out.lock`` keeps a second study out while this one runs
+    workers : local worker processes (one pack per task); more than the cores this
+        process may use warns
     scheduler : a Dask scheduler address (or a ``dask.distributed.Client``) to run the
         same tasks on a Dask cluster instead of local processes
-    resume : rerun only the packs whose part file is missing
+    resume : keep the finished packs whose part file is sound and made by the same task
+        (scene, seed, pypack version); run the missing, stale and damaged ones
     threads : OpenMP threads per pack
+    retries : times a pack whose local worker process died is run again before it
+        counts as failed (on Dask the scheduler's ``allowed-failures`` decides)
+    log : called with each message (resume, retries, interrupts, a stale lock taken
+        over); default: printed to stderr
 
     Returns
     -------
     xarray.Dataset, as :func:`open_study` reads it back.
+
+    Raises
+    ------
+    RunInterrupted
+        on Ctrl-C (SIGINT): the first lets running packs end at their next stage
+        boundary and keeps every finished pack, the second stops at once; the message
+        says how to resume.
+    PypackError
+        when packs failed (the others are kept), a part is damaged at combine time, or
+        another study holds ``out.lock`` (ParameterError).
     """
     if not isinstance(study, Study):
         study = Study.from_toml(study)
-    if not isinstance(workers, int) or workers < 1:
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError(f"workers must be an integer >= 1, got {workers!r}")
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise ParameterError(f"retries must be an integer >= 0, got {retries!r}")
+    cores = available_cores()
+    if scheduler is None and workers * threads > cores:
+        warnings.warn(f"workers = {workers} (x threads = {threads}) is more than the {cores} "
+                      "cores this process may use: the packs share cores and each runs "
+                      "slower (the results do not change)", RuntimeWarning, stacklevel=2)
     tasks = plan(study, out, threads)
     folder = parts_dir(out)
-    existing = [t for t in tasks if Path(t.part).exists()]
-    if existing and not resume:
-        raise ParameterError(
-            f"{folder} already holds {len(existing)} finished packs; pass resume=True "
-            "(--resume) to keep them and run only the missing ones, or remove the folder")
-    folder.mkdir(parents=True, exist_ok=True)
-    for stale in folder.glob("*.part"):          # a write cut short by a kill
-        stale.unlink()
-    todo = [t for t in tasks if not Path(t.part).exists()]
-    bar = _progress(len(tasks), len(tasks) - len(todo))
-    try:
-        failures = _execute(todo, workers, scheduler, bar)
-    finally:
-        if bar is not None:
-            bar.close()
-    if failures:
-        kept = sum(Path(t.part).exists() for t in tasks)
-        raise PypackError(
-            f"{len(failures)} of {len(todo)} packs failed ({kept} finished packs are kept in "
-            f"{folder}; fix the cause and rerun with --resume). First failure: {failures[0]}")
-    ds = combine(study, tasks)
-    write_dataset(ds, out)
+    bar: Any = None
+
+    def emit(message: str) -> None:
+        if log is not None:
+            log(message)
+        elif bar is not None:
+            bar.write(f"pypack: {message}", file=sys.stderr)
+        else:
+            print(f"pypack: {message}", file=sys.stderr, flush=True)
+
+    with StudyLock(out, emit):
+        existing = [t for t in tasks if Path(t.part).exists()]
+        if existing and not resume:
+            raise ParameterError(
+                f"{folder} already holds {len(existing)} finished packs; pass resume=True "
+                "(--resume) to keep them and run only the missing ones, or remove the folder")
+        folder.mkdir(parents=True, exist_ok=True)
+        for pattern in ("*.part", f"*{TMP_SUFFIX}"):      # writes cut short by a kill
+            for stale in folder.glob(pattern):
+                stale.unlink()
+        todo = _triage(tasks, folder, emit) if existing else tasks
+        done = {t.name for t in tasks} - {t.name for t in todo}
+
+        def deliver(task: Task, ds: xr.Dataset) -> None:
+            write_part(ds, task.part, fingerprint(task.scene_toml, task.seed, task.spawn_key))
+            done.add(task.name)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(f"last phi = {float(ds['phi'].values):.4f}")
+
+        def stopped(how: str) -> RunInterrupted:
+            return RunInterrupted(
+                f"{how}: {len(done)} of {len(tasks)} packs are finished and kept in {folder}; "
+                f"resume with: {_resume_command(study, out, workers, scheduler, threads)}")
+
+        stop = Stop(raise_second=scheduler is None)
+        bar = _progress(len(tasks), len(done))
+        try:
+            with interrupts(stop):
+                try:
+                    outcome = _execute(todo, workers, scheduler, retries, stop, deliver, emit)
+                except KeyboardInterrupt:
+                    raise stopped("stopped at once by a second interrupt") from None
+        finally:
+            if bar is not None:
+                bar.close()
+            bar = None
+        if stop.requested:
+            raise stopped("interrupted")
+        if outcome.failures:
+            raise PypackError(
+                f"{len(outcome.failures)} of {len(todo)} packs failed ({len(done)} finished "
+                f"packs are kept in {folder}; fix the cause and rerun with --resume). First "
+                f"failure: {outcome.failures[0]}")
+        write_dataset(combine(study, tasks), out)
     return open_study(out)
 
 
-def _pad(values: Iterable[np.ndarray], length: int, fill: float) -> np.ndarray:
-    rows = list(values)
-    out = np.full((len(rows), length), fill, dtype=np.float64)
-    for i, row in enumerate(rows):
-        out[i, : row.size] = row
-    return out
-
-
-def combine(study: Study, tasks: list[Task]) -> xr.Dataset:
-    """Combine the part files of every task into the ensemble Dataset."""
-    parts = [xr.load_dataset(t.part, engine="netcdf4") for t in tasks]
-    shape = (*study.shape, study.packs)
-    dims = [s.name for s in study.sweeps] + ["pack"]
-    n_max = max(p.sizes["particle"] for p in parts)
-    l_max = max(p.sizes["layer"] for p in parts)
-    data: dict[str, Any] = {}
-    infos = [json.loads(p.attrs["info_json"]) for p in parts]
-    for name, (key, units, long_name) in PACK_SCALARS.items():
-        values = [float(p["phi"].values) if key is None else info[key]
-                  for p, info in zip(parts, infos, strict=True)]
-        arr = np.asarray(values)
-        if name in ("n_particles", "n_layers", "steps", "particle_steps"):
-            arr = arr.astype(np.int64)
-        data[name] = (dims, arr.reshape(shape), {"units": units, "long_name": long_name})
-    # Structure measures (pack_measures); keys differ between 2D and 3D,
-    # so a cell without one gets NaN.
-    measures = [json.loads(p.attrs.get("measures_json", "{}")) for p in parts]
-    names = list(dict.fromkeys(k for m in measures for k in m))
-    for name in names:
-        _, units, long_name = next(m[name] for m in measures if name in m)
-        values = np.array([m[name][0] if name in m else np.nan for m in measures], dtype=float)
-        data[name] = (dims, values.reshape(shape), {"units": units, "long_name": long_name})
-    for a, axis in enumerate(AXES):
-        cols = [p[axis].values if axis in p else np.full(p.sizes["particle"], np.nan)
-                for p in parts]
-        what = "centre coordinate" + (" (2D packs: y is vertical, z missing)" if a else "")
-        data[axis] = (dims + ["particle"], _pad(cols, n_max, np.nan).reshape(*shape, n_max),
-                      {"units": "m", "long_name": f"{axis} {what}"})
-    data["radius"] = (dims + ["particle"],
-                      _pad((p["radius"].values for p in parts), n_max, np.nan)
-                      .reshape(*shape, n_max), {"units": "m", "long_name": "particle radius"})
-    data["layer_index"] = (dims + ["particle"],
-                           _pad((p["layer_index"].values.astype(float) for p in parts), n_max,
-                                -1).astype(np.int32).reshape(*shape, n_max),
-                           {"units": "1", "long_name": "layer the particle was added in "
-                                                       "(-1: padding)"})
-    data["layer_height"] = (dims + ["layer"],
-                            _pad((p["layer_height"].values for p in parts), l_max, np.nan)
-                            .reshape(*shape, l_max),
-                            {"units": "m", "long_name": "bed height after each layer"})
-    data["layer_wall_time"] = (dims + ["layer"],
-                               _pad((p["layer_wall_time"].values for p in parts), l_max,
-                                    np.nan).reshape(*shape, l_max),
-                               {"units": "s", "long_name": "wall-clock time of each layer"})
-    cells = study.cells()
-    scene_text = np.array([c.scene.to_toml() for c in cells], dtype=object)
-    sweep_dims = [s.name for s in study.sweeps]
-    data["scene_toml"] = (sweep_dims, scene_text.reshape(study.shape),
-                          {"long_name": "full scene TOML of the cell", "units": "1"})
-    data["dimension"] = (sweep_dims, np.array([c.scene.domain.dimension for c in cells])
-                         .reshape(study.shape),
-                         {"long_name": "space dimension of the cell", "units": "1"})
-    coords: dict[str, Any] = {"pack": ("pack", np.arange(study.packs),
-                                       {"long_name": "pack number in the cell", "units": "1"})}
-    for s in study.sweeps:
-        labels = np.array(s.labels, dtype=object if isinstance(s.labels[0], str) else None)
-        coords[s.name] = (s.name, labels, {"long_name": f"swept {s.name}", "units": "1"})
-    attrs = global_attributes("pypack packing study")
-    attrs.update({
-        "study_toml": study.text, "master_seed": study.seed, "pypack_version": __version__,
-        "git_commit": _git_commit(),
-        "particle_layout": "particle data padded with NaN (layer_index -1) beyond "
-                           "n_particles of each pack",
-        "seeds": "pack k of the cell with sweep indices (i, j, ...) uses "
-                 "numpy SeedSequence(master_seed, spawn_key=(i, j, ..., k))",
-    })
-    return xr.Dataset(data, coords=coords, attrs=attrs)
-
-
-def _git_commit() -> str:
-    import subprocess
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).parent, timeout=5, check=False)
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+def _execute(todo: list[Task], workers: int, scheduler: Any, retries: int, stop: Stop,
+             deliver: Callable[[Task, xr.Dataset], None],
+             log: Callable[[str], None]) -> Outcome:
+    if not todo:
+        return Outcome()
+    if scheduler is not None:
+        return run_dask(todo, scheduler, stop, deliver, log)
+    if workers <= 1:
+        return run_serial(todo, stop, deliver, log)
+    return run_pool(todo, workers, retries, stop, deliver, log)
 
 
 def open_study(path: str | os.PathLike[str]) -> xr.Dataset:
-    """Read a study ensemble written by :func:`run_study` (loaded into memory)."""
-    return xr.load_dataset(path, engine="netcdf4")
-
-
-def cell_pack(ds: xr.Dataset, **where: Any) -> Any:
-    """The :class:`~pypack.Pack` (positions, radii, phi) of one pack of a study dataset,
-    e.g. ``cell_pack(ds, rotations=True, pack=0)``."""
-    from .results import Pack
-
-    sel = ds.sel(**where)
-    scene = Scene.from_toml_text(str(sel["scene_toml"].values))
-    dim = scene.domain.dimension
-    n = int(sel["n_particles"].values)
-    positions = np.stack([sel[AXES[a]].values[:n] for a in range(dim)], axis=1)
-    info = {k: (sel[name].values.item()) for name, (k, _, _) in PACK_SCALARS.items() if k}
-    return Pack(scene, positions, sel["radius"].values[:n], np.zeros_like(positions), None,
-                sel["layer_index"].values[:n].astype(np.int64), float(sel["phi"].values),
-                info, {})
-
-
-def summary(ds: xr.Dataset) -> xr.Dataset:
-    """Mean, sample standard deviation (ddof=1) and coefficient of variation of phi."""
-    mean = ds.phi.mean("pack")
-    std = ds.phi.std("pack", ddof=1) if ds.sizes["pack"] > 1 else mean * math.nan
-    return xr.Dataset({"mean": mean, "std": std, "cv": std / mean,
-                       "wall_time": ds.wall_time.mean("pack")})
+    """Read a study ensemble written by :func:`run_study` (loaded into memory, every
+    checksum verified); a ParameterError naming the file if it is not one."""
+    return open_pypack_dataset(path, "study")

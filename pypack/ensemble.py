@@ -1,0 +1,196 @@
+"""The ensemble of a study: the per-pack structure measures, the combination of the part
+files into one dataset (its schema is in the README, "Ensembles on disk"), and readers
+of that dataset."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+from collections.abc import Iterable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import xarray as xr
+
+from ._version import __version__
+from .analysis import CONTACT_TOLERANCE, coordination, fabric, hexatic, steinhardt
+from .io import AXES, global_attributes
+from .parts import fingerprint, read_part
+from .scene import Scene
+
+if TYPE_CHECKING:
+    from .executors import Task
+    from .study import Study
+
+#: Per-pack scalars of the ensemble: name -> (info key, units, long name).
+PACK_SCALARS = {
+    "phi": (None, "1", "packing density below H_d (eq. 22 of the paper)"),
+    "n_particles": ("n_particles", "1", "number of particles"),
+    "n_layers": ("n_layers", "1", "number of layers"),
+    "height": ("height", "m", "bed height by the stop rule"),
+    "height_max": ("height_max", "m", "max(z + r) of the pack"),
+    "wall_time": ("wall_time_s", "s", "wall-clock time to generate the pack"),
+    "steps": ("steps", "1", "time steps in all settling stages"),
+    "particle_steps": ("particle_steps", "1", "sum over steps of the particles moved"),
+    "max_overlap": ("max_overlap", "1", "largest overlap / smaller radius during the run"),
+    "kinetic_energy": ("kinetic_energy", "J", "kinetic energy at the end of the last stage"),
+}
+
+
+def pack_measures(pack: Any, *, tolerance: float = CONTACT_TOLERANCE
+                  ) -> dict[str, tuple[float, str, str]]:
+    """The per-pack structure measures of the ensemble: name -> (value, units, long_name).
+
+    Computed with :mod:`pypack.analysis`; the study writes each as a dataset variable of
+    that name (see :func:`combine`).
+
+    ``coordination``, ``coordination_no_rattlers``, ``rattler_fraction``,
+    ``fabric_anisotropy``; in 2D ``psi6`` (mean |psi6(i)|, 6 nearest neighbours) and
+    ``psi6_global`` (|<psi6>|); in 3D ``q6`` (mean q6(i), 12 nearest neighbours) and
+    ``q6_global`` (Steinhardt's global Q6); ``crystalline_fraction`` (|psi6| >= 0.7 in
+    2D; ten Wolde's >= 7 solid bonds in 3D). Units follow CF: ``"1"`` is dimensionless.
+    """
+    dim = int(np.asarray(pack.positions).shape[1])
+    c = coordination(pack, tolerance=tolerance)
+    f = fabric(pack, tolerance=tolerance)
+    tol = f"contacts: gap <= {tolerance:g} min(r_i, r_j)"
+    out: dict[str, tuple[float, str, str]] = {
+        "coordination": (c.mean, "1", f"mean coordination number, all particles ({tol})"),
+        "coordination_no_rattlers": (
+            c.mean_no_rattlers, "1",
+            "mean coordination number without rattlers (fewer than dim + 1 contacts, "
+            "walls counted)"),
+        "rattler_fraction": (c.rattler_fraction, "1", "fraction of rattlers"),
+        "fabric_anisotropy": (f.anisotropy, "1", "contact-normal fabric anisotropy a"),
+    }
+    if dim == 2:
+        h = hexatic(pack)
+        out["psi6"] = (h.mean, "1", "mean local hexatic order |psi6|, 6 nearest neighbours")
+        out["psi6_global"] = (h.global_order, "1",
+                              "global hexatic order |<psi6>|, 6 nearest neighbours")
+        out["crystalline_fraction"] = (h.crystalline_fraction, "1",
+                                       "fraction of particles with |psi6| >= 0.7")
+    else:
+        s = steinhardt(pack, l=6)
+        out["q6"] = (s.mean, "1", "mean local Steinhardt order q6, 12 nearest neighbours")
+        out["q6_global"] = (s.global_order, "1",
+                            "global Steinhardt order Q6, 12 nearest neighbours")
+        out["crystalline_fraction"] = (
+            s.crystalline_fraction, "1",
+            "fraction of crystalline particles (ten Wolde: >= 7 solid q6 bonds of 12)")
+    return {k: (float(v), u, n) for k, (v, u, n) in out.items()}
+
+
+def _pad(values: Iterable[np.ndarray], length: int, fill: float) -> np.ndarray:
+    rows = list(values)
+    out = np.full((len(rows), length), fill, dtype=np.float64)
+    for i, row in enumerate(rows):
+        out[i, : row.size] = row
+    return out
+
+
+def combine(study: Study, tasks: list[Task]) -> xr.Dataset:
+    """Combine the part files of every task into the ensemble Dataset; every part is
+    verified first (:func:`pypack.parts.read_part`), so a damaged one is never used."""
+    parts = [read_part(t.part, fingerprint(t.scene_toml, t.seed, t.spawn_key)) for t in tasks]
+    shape = (*study.shape, study.packs)
+    dims = [s.name for s in study.sweeps] + ["pack"]
+    n_max = max(p.sizes["particle"] for p in parts)
+    l_max = max(p.sizes["layer"] for p in parts)
+    data: dict[str, Any] = {}
+    infos = [json.loads(p.attrs["info_json"]) for p in parts]
+    for name, (key, units, long_name) in PACK_SCALARS.items():
+        values = [float(p["phi"].values) if key is None else info[key]
+                  for p, info in zip(parts, infos, strict=True)]
+        arr = np.asarray(values)
+        if name in ("n_particles", "n_layers", "steps", "particle_steps"):
+            arr = arr.astype(np.int64)
+        data[name] = (dims, arr.reshape(shape), {"units": units, "long_name": long_name})
+    # Structure measures (pack_measures); keys differ between 2D and 3D,
+    # so a cell without one gets NaN.
+    measures = [json.loads(p.attrs.get("measures_json", "{}")) for p in parts]
+    names = list(dict.fromkeys(k for m in measures for k in m))
+    for name in names:
+        _, units, long_name = next(m[name] for m in measures if name in m)
+        values = np.array([m[name][0] if name in m else np.nan for m in measures], dtype=float)
+        data[name] = (dims, values.reshape(shape), {"units": units, "long_name": long_name})
+    for a, axis in enumerate(AXES):
+        cols = [p[axis].values if axis in p else np.full(p.sizes["particle"], np.nan)
+                for p in parts]
+        what = "centre coordinate" + (" (2D packs: y is vertical, z missing)" if a else "")
+        data[axis] = (dims + ["particle"], _pad(cols, n_max, np.nan).reshape(*shape, n_max),
+                      {"units": "m", "long_name": f"{axis} {what}"})
+    data["radius"] = (dims + ["particle"],
+                      _pad((p["radius"].values for p in parts), n_max, np.nan)
+                      .reshape(*shape, n_max), {"units": "m", "long_name": "particle radius"})
+    data["layer_index"] = (dims + ["particle"],
+                           _pad((p["layer_index"].values.astype(float) for p in parts), n_max,
+                                -1).astype(np.int32).reshape(*shape, n_max),
+                           {"units": "1", "long_name": "layer the particle was added in "
+                                                       "(-1: padding)"})
+    data["layer_height"] = (dims + ["layer"],
+                            _pad((p["layer_height"].values for p in parts), l_max, np.nan)
+                            .reshape(*shape, l_max),
+                            {"units": "m", "long_name": "bed height after each layer"})
+    data["layer_wall_time"] = (dims + ["layer"],
+                               _pad((p["layer_wall_time"].values for p in parts), l_max,
+                                    np.nan).reshape(*shape, l_max),
+                               {"units": "s", "long_name": "wall-clock time of each layer"})
+    cells = study.cells()
+    scene_text = np.array([c.scene.to_toml() for c in cells], dtype=object)
+    sweep_dims = [s.name for s in study.sweeps]
+    data["scene_toml"] = (sweep_dims, scene_text.reshape(study.shape),
+                          {"long_name": "full scene TOML of the cell", "units": "1"})
+    data["dimension"] = (sweep_dims, np.array([c.scene.domain.dimension for c in cells])
+                         .reshape(study.shape),
+                         {"long_name": "space dimension of the cell", "units": "1"})
+    coords: dict[str, Any] = {"pack": ("pack", np.arange(study.packs),
+                                       {"long_name": "pack number in the cell", "units": "1"})}
+    for s in study.sweeps:
+        labels = np.array(s.labels, dtype=object if isinstance(s.labels[0], str) else None)
+        coords[s.name] = (s.name, labels, {"long_name": f"swept {s.name}", "units": "1"})
+    attrs = global_attributes("pypack packing study")
+    attrs.update({
+        "study_toml": study.text, "master_seed": study.seed, "pypack_version": __version__,
+        "git_commit": _git_commit(),
+        "particle_layout": "particle data padded with NaN (layer_index -1) beyond "
+                           "n_particles of each pack",
+        "seeds": "pack k of the cell with sweep indices (i, j, ...) uses "
+                 "numpy SeedSequence(master_seed, spawn_key=(i, j, ..., k))",
+    })
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _git_commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).parent, timeout=5, check=False)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def cell_pack(ds: xr.Dataset, **where: Any) -> Any:
+    """The :class:`~pypack.Pack` (positions, radii, phi) of one pack of a study dataset,
+    e.g. ``cell_pack(ds, rotations=True, pack=0)``."""
+    from .results import Pack
+
+    sel = ds.sel(**where)
+    scene = Scene.from_toml_text(str(sel["scene_toml"].values))
+    dim = scene.domain.dimension
+    n = int(sel["n_particles"].values)
+    positions = np.stack([sel[AXES[a]].values[:n] for a in range(dim)], axis=1)
+    info = {k: (sel[name].values.item()) for name, (k, _, _) in PACK_SCALARS.items() if k}
+    return Pack(scene, positions, sel["radius"].values[:n], np.zeros_like(positions), None,
+                sel["layer_index"].values[:n].astype(np.int64), float(sel["phi"].values),
+                info, {})
+
+
+def summary(ds: xr.Dataset) -> xr.Dataset:
+    """Mean, sample standard deviation (ddof=1) and coefficient of variation of phi."""
+    mean = ds.phi.mean("pack")
+    std = ds.phi.std("pack", ddof=1) if ds.sizes["pack"] > 1 else mean * math.nan
+    return xr.Dataset({"mean": mean, "std": std, "cv": std / mean,
+                       "wall_time": ds.wall_time.mean("pack")})

@@ -1,0 +1,457 @@
+"""Executors of study tasks: in this process, a pool of local worker processes, or a
+Dask cluster.
+
+Every executor runs :func:`make_pack` for each task and hands the finished pack's dataset
+to the caller's ``deliver`` (which writes the part file): workers never write files and
+need no shared disk. A task whose worker dies is run again, up to a limit, then counted
+as failed while the rest of the study goes on. On the first Ctrl-C (see :class:`Stop`)
+no new pack starts and the running ones end at their next stage boundary; the second
+raises :class:`KeyboardInterrupt` at once.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import signal
+import sys
+import threading
+import time
+import traceback
+import uuid
+from collections import deque
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from ._version import __version__
+from .ensemble import pack_measures
+from .errors import PypackError, RunInterrupted
+from .generate import generate
+from .scene import Scene
+
+Deliver = Callable[["Task", xr.Dataset], None]
+Log = Callable[[str], None]
+#: How often (s) the parent looks at the stop request and a worker at its parent.
+POLL = 0.2
+#: How long a Dask client tries to reach its scheduler.
+CONNECT_TIMEOUT = "30s"
+
+
+@dataclass(frozen=True)
+class Task:
+    """One pack to generate: picklable, self-contained. ``part`` is the file the client
+    writes the result to; a worker does not use it."""
+
+    cell_index: tuple[int, ...]
+    pack: int
+    scene_toml: str
+    seed: int
+    part: str
+    threads: int
+
+    @property
+    def spawn_key(self) -> tuple[int, ...]:
+        return (*self.cell_index, self.pack)
+
+    @property
+    def name(self) -> str:
+        return os.path.basename(self.part).removesuffix(".nc")
+
+
+@dataclass
+class Stop:
+    """The stop request of a run: set by :func:`interrupts` on the first Ctrl-C. With
+    ``raise_second`` the second raises KeyboardInterrupt in the signal handler; without,
+    the executor raises it at its next look (for Dask, whose client must not be
+    interrupted inside its own calls)."""
+
+    raise_second: bool = True
+    requested: bool = False
+    told: bool = False      # the executor has passed the request on
+    presses: int = 0
+
+
+@dataclass
+class Outcome:
+    """What an executor did: failures as "pack: message" lines."""
+
+    failures: list[str] = field(default_factory=list)
+
+
+def make_pack(task: Task, should_stop: Callable[[], bool] | None = None) -> xr.Dataset:
+    """Generate the pack of ``task`` and return its dataset with the structure measures
+    (``measures_json``), ``cell_index`` and ``pack`` attributes."""
+    scene = Scene.from_toml_text(task.scene_toml)
+    seed = np.random.SeedSequence(task.seed, spawn_key=task.spawn_key)
+    # The study as a whole is the caller's to confirm (pypack study --yes), not each pack.
+    pack = generate(scene, seed=seed, threads=task.threads, should_stop=should_stop, yes=True)
+    ds = pack.to_dataset()
+    ds.attrs["measures_json"] = json.dumps(pack_measures(pack))
+    ds.attrs["cell_index"] = json.dumps(list(task.cell_index))
+    ds.attrs["pack"] = task.pack
+    return ds
+
+
+def _attempt(task: Task, should_stop: Callable[[], bool]) -> tuple[str, Any]:
+    """("done", dataset), ("interrupted", None), ("failed", message) or ("error", text)."""
+    try:
+        return "done", make_pack(task, should_stop)
+    except RunInterrupted:
+        return "interrupted", None
+    except PypackError as exc:
+        return "failed", str(exc)
+    except Exception as exc:      # a bug: sent back with its traceback
+        return "error", "".join(traceback.format_exception(exc))
+
+
+@contextmanager
+def interrupts(stop: Stop) -> Iterator[Stop]:
+    """Handle SIGINT while the block runs (main thread only): the first sets
+    ``stop.requested``, the second raises KeyboardInterrupt."""
+
+    def handler(signum: int, frame: Any) -> None:
+        stop.presses += 1
+        stop.requested = True
+        if stop.presses > 1 and stop.raise_second:
+            raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except ValueError:            # not the main thread: no signals here
+        yield stop
+        return
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _stopping(running: int | None) -> str:
+    what = ("no pack is running" if running == 0 else
+            f"{'the' if running is None else running} running pack"
+            f"{'' if running == 1 else 's'} stop{'s' if running == 1 else ''} at the next "
+            "stage boundary")
+    return f"interrupt: no new pack starts; {what} (Ctrl-C again to stop at once)"
+
+
+# --- in this process -----------------------------------------------------------------
+
+def run_serial(tasks: list[Task], stop: Stop, deliver: Deliver, log: Log) -> Outcome:
+    """Run the tasks one after the other in this process."""
+    out = Outcome()
+    for task in tasks:
+        if stop.requested:
+            break
+        kind, payload = _attempt(task, lambda: stop.requested)
+        if kind == "done":
+            deliver(task, payload)
+        elif kind == "failed":
+            out.failures.append(f"{task.name}: {payload}")
+        elif kind == "error":
+            raise PypackError(f"pack {task.name} raised an unexpected error:\n{payload}")
+    if stop.requested:
+        log("interrupt: the running pack stopped at its stage boundary; no new pack starts")
+    return out
+
+
+# --- local worker processes ----------------------------------------------------------
+
+def _die_with_parent(parent: int) -> None:
+    """End this worker when its parent goes: PR_SET_PDEATHSIG on Linux, and everywhere a
+    thread that watches the parent pid."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(POLL)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="pypack-parent-watch", daemon=True).start()
+
+
+def worker_main(conn: Connection, parent: int) -> None:
+    """Loop of a local worker process: receive a task, send back its outcome. A message
+    that arrives while a pack runs asks it to stop at its next stage boundary; ``None``
+    (or a closed pipe) ends the worker. SIGINT is ignored: the parent decides."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent)
+    conn.send(("ready", os.getpid()))
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        if isinstance(msg, Task):
+            conn.send(_attempt(msg, conn.poll))
+
+
+@dataclass
+class _Worker:
+    proc: Any
+    conn: Connection
+    task: Task | None = None
+    ready: bool = False           # it has started (imported pypack) and said so
+
+
+#: Workers in a row that die before they are ready end the study: they cannot start.
+START_FAILURES = 3
+
+
+def _start_worker(ctx: Any) -> _Worker:
+    parent_end, child_end = ctx.Pipe()
+    proc = ctx.Process(target=worker_main, args=(child_end, os.getpid()), daemon=True,
+                       name="pypack-worker")
+    try:                          # the child inherits SIG_IGN for SIGINT from its start
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:
+        previous = None
+    try:
+        proc.start()
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    child_end.close()
+    return _Worker(proc, parent_end)
+
+
+def _stop_workers(workers: list[_Worker], at_once: bool) -> None:
+    for w in workers:
+        if at_once:
+            w.proc.kill()
+        elif not w.conn.closed:
+            try:
+                w.conn.send(None)
+            except OSError:
+                pass
+    deadline = time.monotonic() + 5.0
+    for w in workers:
+        w.proc.join(max(0.0, deadline - time.monotonic()))
+        if w.proc.is_alive():
+            w.proc.kill()
+            w.proc.join(5.0)
+        w.conn.close()
+
+
+def _how(code: int | None) -> str:
+    return f"killed by {signal.Signals(-code).name}" if code and code < 0 else \
+        f"exit status {code}"
+
+
+def run_pool(tasks: list[Task], workers: int, retries: int, stop: Stop, deliver: Deliver,
+             log: Log) -> Outcome:
+    """Run the tasks in ``workers`` local processes ("spawn"), one task per worker at a
+    time. A worker that dies in a pack is replaced and the pack run again up to
+    ``retries`` times; workers that die before they start end the study."""
+    out = Outcome()
+    queue = deque(tasks)
+    deaths: dict[str, int] = {}
+    start_failures = 0
+    ctx = get_context("spawn")
+    pool = [_start_worker(ctx) for _ in range(min(workers, len(queue)))]
+    at_once = True
+
+    def handle(w: _Worker, kind: str, payload: Any) -> None:
+        nonlocal start_failures
+        if kind == "ready":
+            w.ready, start_failures = True, 0
+            return
+        task, w.task = w.task, None
+        if task is None:
+            return
+        if kind == "done":
+            deliver(task, payload)
+        elif kind == "failed":
+            out.failures.append(f"{task.name}: {payload}")
+        elif kind == "error":
+            raise PypackError(f"pack {task.name} raised an unexpected error in its worker:"
+                              f"\n{payload}")
+
+    def died(w: _Worker) -> None:
+        nonlocal start_failures
+        w.conn.close()
+        task, w.task = w.task, None
+        how = _how(w.proc.exitcode)
+        if not w.ready:                       # never started: its task never ran
+            start_failures += 1
+            if start_failures >= START_FAILURES:
+                raise PypackError(
+                    f"{start_failures} worker processes in a row ended ({how}) before they "
+                    "could start; their error is printed above. A script that runs a study "
+                    "with workers > 1 needs the `if __name__ == \"__main__\":` guard")
+            if task is not None:
+                queue.appendleft(task)
+            return
+        if task is None:
+            return
+        n = deaths[task.name] = deaths.get(task.name, 0) + 1
+        if n <= retries and not stop.requested:
+            log(f"worker of pack {task.name} died ({how}); running it again "
+                f"(retry {n} of {retries})")
+            queue.appendleft(task)
+        else:
+            out.failures.append(f"{task.name}: its worker process died ({how}) "
+                                f"{n} time{'s' if n > 1 else ''}")
+
+    try:
+        while True:
+            if stop.requested and not stop.told:
+                stop.told = True
+                queue.clear()
+                busy = [w for w in pool if w.task is not None]
+                log(_stopping(len(busy)))
+                for w in busy:
+                    try:
+                        w.conn.send("stop")
+                    except OSError:                  # died: found out below
+                        pass
+            for i, w in enumerate(pool):
+                if queue and w.conn.closed:          # its process died: start another
+                    pool[i] = w = _start_worker(ctx)
+                if w.task is None and queue and not w.conn.closed:
+                    try:
+                        w.conn.send(queue[0])
+                        w.task = queue.popleft()
+                    except OSError:                  # died idle: found out below
+                        pass
+            live = [w for w in pool if not w.conn.closed]
+            if not any(w.task is not None for w in pool) and not queue:
+                break
+            wait([w.conn for w in live] + [w.proc.sentinel for w in live], timeout=POLL)
+            for w in live:
+                ended = False
+                while True:
+                    try:
+                        if not w.conn.poll():
+                            break
+                        msg = w.conn.recv()
+                    except (EOFError, OSError):      # the worker closed its end: it ended
+                        ended = True
+                        break
+                    handle(w, *msg)
+                if ended or not w.proc.is_alive():
+                    w.proc.join(5.0)
+                    died(w)
+        at_once = False
+    finally:
+        _stop_workers(pool, at_once)
+    return out
+
+
+# --- Dask ----------------------------------------------------------------------------
+
+def _pack_version(ds: xr.Dataset) -> str:
+    """The pypack version that generated the pack dataset ``ds``."""
+    try:
+        return str(json.loads(ds.attrs["info_json"]).get("version", "?"))
+    except (KeyError, TypeError, ValueError):
+        return "?"
+
+
+def dask_task(task: Task, stop_event: str) -> tuple[str, Any]:
+    """The task as a Dask worker runs it: its outcome (see :func:`_attempt`) goes back to
+    the client; ``stop_event`` names a ``distributed.Event`` set on the first Ctrl-C."""
+    from distributed import Event
+
+    event = Event(stop_event)
+    last = [0.0, False]
+
+    def should_stop() -> bool:            # ask the scheduler at most every POLL seconds
+        now = time.monotonic()
+        if now - last[0] >= POLL:
+            try:
+                last[1] = bool(event.is_set())
+            except Exception:             # no answer: keep going
+                last[1] = False
+            last[0] = now
+        return bool(last[1])
+
+    if should_stop():
+        return "interrupted", None
+    return _attempt(task, should_stop)
+
+
+def run_dask(tasks: list[Task], scheduler: Any, stop: Stop, deliver: Deliver,
+             log: Log) -> Outcome:
+    """Run the tasks on the Dask cluster ``scheduler`` (an address or a Client). A task
+    whose worker dies is run again by the scheduler (``distributed.scheduler.allowed-
+    failures`` times, default 3), then fails with KilledWorker and is counted failed."""
+    from distributed import Client, Event, KilledWorker
+    from distributed import wait as dask_wait
+
+    own = not isinstance(scheduler, Client)
+    try:
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT) if own else scheduler
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise PypackError(f"cannot reach the Dask scheduler at {scheduler!r} within "
+                          f"{CONNECT_TIMEOUT}: {exc}") from None
+    out = Outcome()
+    name = f"pypack-stop-{uuid.uuid4().hex}"
+    futures: dict[Any, Task] = {}
+    try:
+        event = Event(name, client=client)
+        for t in tasks:
+            futures[client.submit(dask_task, t, name, pure=False,
+                                  key=f"pypack-{t.name}-{uuid.uuid4().hex}")] = t
+        pending = set(futures)
+        while pending:
+            if stop.presses > 1:
+                raise KeyboardInterrupt
+            if stop.requested and not stop.told:
+                stop.told = True
+                log(_stopping(None))
+                event.set()
+            try:
+                done, pending = dask_wait(pending, timeout=POLL, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                continue
+            for fut in done:
+                if stop.presses > 1:
+                    raise KeyboardInterrupt
+                task = futures[fut]
+                if fut.status == "error":
+                    exc = fut.exception()
+                    if isinstance(exc, KilledWorker):
+                        out.failures.append(f"{task.name}: its worker died too often "
+                                            f"({exc})")
+                        continue
+                    raise PypackError(f"pack {task.name} failed on its Dask worker: "
+                                      f"{type(exc).__name__}: {exc} (is pypack "
+                                      f"{__version__} installed there?)") from exc
+                if fut.status != "finished":
+                    continue
+                kind, payload = fut.result()
+                if kind == "done" and (v := _pack_version(payload)) != __version__:
+                    out.failures.append(f"{task.name}: its Dask worker runs pypack {v}, this "
+                                        f"client {__version__}; install the same version on "
+                                        "every machine")
+                elif kind == "done":
+                    deliver(task, payload)
+                elif kind == "failed":
+                    out.failures.append(f"{task.name}: {payload}")
+                elif kind == "error":
+                    raise PypackError(f"pack {task.name} raised an unexpected error on its "
+                                      f"Dask worker:\n{payload}")
+                fut.release()
+    except BaseException:
+        client.cancel(list(futures), force=True)
+        raise
+    finally:
+        if own:
+            client.close(timeout=10)
+    return out
