@@ -238,8 +238,17 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
 
     t0 = time.perf_counter()
     with _interrupt_flag() as interrupted:
+
+        def progress(steps: int) -> int:
+            """Asked by the core between steps; a caller's SIGINT handler runs here."""
+            try:
+                return 1 if interrupted else 0
+            except KeyboardInterrupt:     # raised by that handler: stop the stage cleanly
+                interrupted.append(signal.SIGINT)
+                return 1
+
         steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
-            progress=lambda steps: 1 if interrupted else 0,
+            progress=progress,
             check_every=max(1, min(nsteps, CHECK_PARTICLE_STEPS // n)),
             x=x, v=v, w=w, r=r, box=box, period=period, cylinder_radius=cylinder_radius,
             density=scene.particles.density,
