@@ -251,13 +251,14 @@ def sizes(run: Run) -> list[str]:
     s2, rsa = run.scene("ratio", **{"dynamics.dt": 1e-4}), "pack|RSASaturationError"
     run.record(sec, "1:10 radii with dt = 1e-4 s (t_c/5 of the smallest is "
                f"{hertz_step(s2):.1e} s)", "UnstableStepError", s2, hertz=True)
-    phi40 = run.record(sec, "1:10 radii, phi0 = 0.40 in h0 = 5 r_max", rsa,
-                       run.scene("ratio", **{"layers.density": 0.4}),
-                       note="RSA draws a new radius on every try (docs/model.md §1)")
-    keep = run.record(sec, "1:10 radii, phi0 = 0.40, layers.keep_radius = true", rsa,
-                      run.scene("ratio", **{"layers.density": 0.4, "layers.keep_radius": True}),
-                      note="a drawn radius is kept until it fits (exact size law): one large "
-                           "disc that finds no room ends the layer")
+    per_try = {"layers.density": 0.4, "layers.placement": "per-try"}
+    phi40 = run.record(sec, "1:10 radii, phi0 = 0.40 in h0 = 5 r_max, placement = per-try", rsa,
+                       run.scene("ratio", **per_try), note="a new radius on every RSA try")
+    keep = run.record(sec, "1:10 radii, phi0 = 0.40, per-try, layers.keep_radius = true", rsa,
+                      run.scene("ratio", **per_try, **{"layers.keep_radius": True}),
+                      note="a drawn radius is kept: one that finds no room ends the layer")
+    run.record(sec, "1:10 radii, phi0 = 0.40, placement = law (default)", rsa, run.scene(
+        "ratio", **{"layers.density": 0.4}), note="drawn first, largest first, rest carried")
     if p := row.get("pack"):
         x, r = p.positions, p.radii
         pairs = {tuple(q) for q in brute_force_pairs(x, r, skin=0.2 * r.max()).tolist()}
