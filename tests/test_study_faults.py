@@ -335,7 +335,8 @@ def test_interrupted_cli_study_resumes_to_the_same_dataset(tmp_path, spawn, long
         assert f"{done} of {N_LONG} packs are finished" in lines[-1]
         assert not (tmp_path / "out.nc.lock").exists()
     if how == "SIGINT once":
-        assert "at the next stage boundary" in err
+        # Which one depends on whether a worker was between two packs at that instant.
+        assert "at the next stage boundary" in err or "no pack is running" in err, err
         command = shlex.split(lines[-1].split("resume with: ", 1)[1])
         assert command == ["pypack", "study", str(study), "-o", str(out), "--workers", "2",
                            "--resume"]
