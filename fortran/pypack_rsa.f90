@@ -18,6 +18,7 @@ module pypack_rsa
   use pypack_kinds, only: dp, pi, status_ok, status_rsa_saturated, status_invalid_input, &
                           status_capacity
   use pypack_random, only: rng_uniform, rng_truncated_normal, rng_valid_state
+  use pypack_cells, only: min_image
   implicit none (type, external)
   private
   public :: rsa_layer, rsa_place, law_congruent, law_gaussian
@@ -332,9 +333,7 @@ contains
           j = g%head(cell + 1)
           do while (j > 0)
             dx(1:g%nd) = g%xs(:, j) - p
-            do k = 1, g%nd - 1
-              if (g%period(k) > 0.0_dp) dx(k) = dx(k) - g%period(k) * anint(dx(k) / g%period(k))
-            end do
+            call min_image(dx(1:g%nd - 1), g%period(1:g%nd - 1))
             if (sum(dx(1:g%nd)**2) < (g%rs(j) + rp)**2) then
               overlaps = .true.
               return

@@ -274,13 +274,7 @@ def run_pool(tasks: list[Task], workers: int, retries: int, stop: Stop, deliver:
         task, w.task = w.task, None
         if task is None:
             return
-        if kind == "done":
-            deliver(task, payload)
-        elif kind == "failed":
-            out.failures.append(f"{task.name}: {payload}")
-        elif kind == "error":
-            raise PypackError(f"pack {task.name} raised an unexpected error in its worker:"
-                              f"\n{payload}")
+        _take(out, deliver, task, kind, payload, "in its worker")
 
     def died(w: _Worker) -> None:
         nonlocal start_failures
@@ -440,13 +434,8 @@ def run_dask(tasks: list[Task], scheduler: Any, stop: Stop, deliver: Deliver,
                     out.failures.append(f"{task.name}: its Dask worker runs pypack {v}, this "
                                         f"client {__version__}; install the same version on "
                                         "every machine")
-                elif kind == "done":
-                    deliver(task, payload)
-                elif kind == "failed":
-                    out.failures.append(f"{task.name}: {payload}")
-                elif kind == "error":
-                    raise PypackError(f"pack {task.name} raised an unexpected error on its "
-                                      f"Dask worker:\n{payload}")
+                else:
+                    _take(out, deliver, task, kind, payload, "on its Dask worker")
                 fut.release()
     except BaseException:
         client.cancel(list(futures), force=True)
@@ -455,3 +444,14 @@ def run_dask(tasks: list[Task], scheduler: Any, stop: Stop, deliver: Deliver,
         if own:
             client.close(timeout=10)
     return out
+
+
+def _take(out: Any, deliver: Any, task: Task, kind: str, payload: Any, where: str) -> None:
+    """Take one task's outcome: a finished pack is delivered, a failed one counted, and an
+    unexpected error in the worker stops the study with its traceback."""
+    if kind == "done":
+        deliver(task, payload)
+    elif kind == "failed":
+        out.failures.append(f"{task.name}: {payload}")
+    elif kind == "error":
+        raise PypackError(f"pack {task.name} raised an unexpected error {where}:\n{payload}")

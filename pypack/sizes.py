@@ -108,10 +108,9 @@ class Congruent(SizeLaw):
         return (np.asarray(r, dtype=np.float64) >= self.radius).astype(np.float64)
 
 
-@dataclass(frozen=True)
-class TruncatedNormal(SizeLaw):
-    mean: float
-    std: float
+class _Bounded(SizeLaw):
+    """A law on [lo, hi]: its bounds are the smallest and largest radius."""
+
     lo: float
     hi: float
 
@@ -122,6 +121,14 @@ class TruncatedNormal(SizeLaw):
     @property
     def r_max(self) -> float:   # type: ignore[override]
         return self.hi
+
+
+@dataclass(frozen=True)
+class TruncatedNormal(_Bounded):
+    mean: float
+    std: float
+    lo: float
+    hi: float
 
     def _bounds(self) -> tuple[float, float]:
         return (float(_phi(np.array((self.lo - self.mean) / self.std))),
@@ -143,7 +150,7 @@ class TruncatedNormal(SizeLaw):
 
 
 @dataclass(frozen=True)
-class TruncatedLogNormal(SizeLaw):
+class TruncatedLogNormal(_Bounded):
     """ln r normal with median ``median`` and standard deviation ``sigma``, truncated to
     [lo, hi]."""
 
@@ -151,14 +158,6 @@ class TruncatedLogNormal(SizeLaw):
     sigma: float
     lo: float
     hi: float
-
-    @property
-    def r_min(self) -> float:   # type: ignore[override]
-        return self.lo
-
-    @property
-    def r_max(self) -> float:   # type: ignore[override]
-        return self.hi
 
     def _t(self, r: Any) -> np.ndarray:
         return (np.log(np.asarray(r, dtype=np.float64)) - math.log(self.median)) / self.sigma
@@ -179,19 +178,11 @@ class TruncatedLogNormal(SizeLaw):
 
 
 @dataclass(frozen=True)
-class Uniform(SizeLaw):
+class Uniform(_Bounded):
     """Radius uniform by number on [lo, hi]."""
 
     lo: float
     hi: float
-
-    @property
-    def r_min(self) -> float:   # type: ignore[override]
-        return self.lo
-
-    @property
-    def r_max(self) -> float:   # type: ignore[override]
-        return self.hi
 
     def quantile(self, u: np.ndarray) -> np.ndarray:
         return self.lo + np.asarray(u) * (self.hi - self.lo)
