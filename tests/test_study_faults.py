@@ -316,9 +316,12 @@ def test_interrupted_cli_study_resumes_to_the_same_dataset(tmp_path, spawn, long
     else:
         os.killpg(proc.pid, signal.SIGINT)
         if how == "SIGINT twice":                 # once the first is seen, while packs run
-            wait_for(lambda: any("at the next stage boundary" in line for line in lines),
-                     proc=proc)
-            os.killpg(proc.pid, signal.SIGINT)
+            wait_for(lambda: any("at the next stage boundary" in line
+                                 or "no pack is running" in line for line in lines), proc=proc)
+            if any("no pack is running" in line for line in lines):
+                how = "SIGINT once"               # both workers were between packs: done
+            else:
+                os.killpg(proc.pid, signal.SIGINT)
     proc.wait(timeout=TIMEOUT)
     reader.join(timeout=TIMEOUT)
     _, alive = psutil.wait_procs(workers, timeout=10)
