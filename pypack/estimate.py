@@ -161,10 +161,13 @@ def format_bytes(n: float) -> str:
 
 
 def radius_moment(p: Particles, k: int) -> float:
-    """E[r^k] of the size law, m^k: r^k for one radius, the raw moment of the truncated
-    Gaussian otherwise (the standard recursion of truncated-normal moments)."""
+    """E[r^k] of the size law by number, m^k: r^k for one radius, the raw moment of the
+    truncated Gaussian (the standard recursion of truncated-normal moments), and for the
+    other laws the moment of their number CDF (:class:`pypack.sizes.SizeLaw`)."""
     if p.distribution == "congruent":
         return p.radius**k
+    if p.distribution != "gaussian":
+        return p.law.moment(k)
     mu, sd, lo, hi = p.mean, p.std, p.min, p.max
     if sd == 0.0 or lo == hi:
         return (lo if lo == hi else mu) ** k

@@ -77,16 +77,19 @@ class SizeLaw:
         """Fraction by number of particles with radius <= r."""
         raise NotImplementedError
 
-    def mean_volume(self, dim: int) -> float:
-        """Mean particle volume (3D, m^3) or disc area (2D, m^2) by number, from the CDF
-        on a fine grid (exact for the discrete laws)."""
-        grid = np.linspace(self.r_min, self.r_max, 4001)
+    def moment(self, k: int) -> float:
+        """E[r^k] by number, m^k, from the CDF on a fine grid (midpoint rule on 4000
+        intervals; atoms of a discrete law fall inside one interval each)."""
         if self.r_max == self.r_min:
-            return float(particle_volume(self.r_min, dim))
+            return float(self.r_min**k)
+        grid = np.linspace(self.r_min, self.r_max, 4001)
         c = self.cdf(grid)
         mids = 0.5 * (grid[1:] + grid[:-1])
-        return float(particle_volume(self.r_min, dim) * c[0]
-                     + np.sum(np.diff(c) * particle_volume(mids, dim)))
+        return float(self.r_min**k * c[0] + np.sum(np.diff(c) * mids**k))
+
+    def mean_volume(self, dim: int) -> float:
+        """Mean particle volume (3D, m^3) or disc area (2D, m^2) by number."""
+        return math.pi * self.moment(2) if dim == 2 else 4.0 / 3.0 * math.pi * self.moment(3)
 
 
 @dataclass(frozen=True)
