@@ -146,7 +146,7 @@ contains
     real(dp), intent(in) :: cutoff, skin
     integer :: nd, n, i, j, k, c, cx(3), ox(3), o1, o2, o3, lo3(3), hi3(3), nb, cell, count, &
                cc(3)
-    real(dp) :: reach, d2, dx(size(x, 1))
+    real(dp) :: reach, d2, dx(size(x, 1)), inv_period(size(x, 1))
     logical :: periodic
     integer, allocatable :: grown(:)
 
@@ -169,6 +169,8 @@ contains
       hi3(1:nd) = 0
     end where
     periodic = any(grid%period(1:nd) > 0.0_dp)
+    inv_period = 0.0_dp
+    where (grid%period(1:nd) > 0.0_dp) inv_period = 1.0_dp / grid%period(1:nd)
     count = 0
     cx = 0
     do i = 1, n
@@ -194,7 +196,7 @@ contains
               if (j <= i) cycle
               reach = max(r(i) + r(j), cutoff) + skin
               dx = x(:, j) - x(:, i)
-              if (periodic) call min_image(dx, grid%period(1:nd))
+              if (periodic) dx = dx - grid%period(1:nd) * anint(dx * inv_period)
               d2 = sum(dx**2)
               if (d2 >= reach * reach) cycle
               if (count == size(nl%items)) then

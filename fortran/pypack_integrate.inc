@@ -322,8 +322,13 @@
     real(dp) :: cd2(chunk)
     real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), nvec(nd), dv(nd), u(nd), fi(nd), fvec(nd), &
                 mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, sq, fn, speed2, fnear, rc2, &
-                overlap
+                overlap, inv_period(nd)
 
+    ! Minimum image without a division per pair: anint(dx / L) is 0 on open axes.
+    inv_period = 0.0_dp
+    if (p%periodic) then
+      where (p%period(1:nd) > 0.0_dp) inv_period = 1.0_dp / p%period(1:nd)
+    end if
     ri = r(i)
     xi = x(:, i)
     vi = v(:, i)
@@ -339,7 +344,7 @@
       do k = k0, min(kend, k0 + chunk - 1)
         j = items(k)
         dx = x(:, j) - xi
-        if (p%periodic) call min_image(dx, p%period(1:nd))
+        if (p%periodic) dx = dx - p%period(1:nd) * anint(dx * inv_period)
         d2 = sum(dx * dx)
         rs = ri + r(j)
         ck(nc + 1) = k
@@ -350,7 +355,7 @@
         k = ck(c)
         j = items(k)
         dx = x(:, j) - xi
-        if (p%periodic) call min_image(dx, p%period(1:nd))
+        if (p%periodic) dx = dx - p%period(1:nd) * anint(dx * inv_period)
         d2 = cd2(c)
         rj = r(j)
         rs = ri + rj
@@ -388,7 +393,7 @@
       do k = start(i), kend
         j = items(k)
         dx = x(:, j) - xi
-        if (p%periodic) call min_image(dx, p%period(1:nd))
+        if (p%periodic) dx = dx - p%period(1:nd) * anint(dx * inv_period)
         d2 = sum(dx * dx)
         if (d2 < rc2) then
           d = sqrt(d2)
