@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import subprocess
 import sys
 from collections.abc import Iterator, Sequence
@@ -40,6 +41,13 @@ seed = 3
 """
 
 PYPACK = [sys.executable, "-m", "pypack"]
+
+
+def terminal_sigint() -> None:
+    """``preexec_fn`` of a child that must see Ctrl-C as a terminal delivers it: SIGINT at
+    its default disposition, even when the test run itself was started with SIGINT
+    ignored (a background job, nohup), which the child would otherwise inherit."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def pypack(*args: str | os.PathLike[str], cwd: str | os.PathLike[str] | None = None,

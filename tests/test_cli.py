@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
-from faults import PYPACK, SCENE, STUDY, one_error, pypack, read_only, tmpfs
+from faults import PYPACK, SCENE, STUDY, one_error, pypack, read_only, terminal_sigint, tmpfs
 
 import pypack as pp
 from pypack.cli import main
@@ -315,7 +315,7 @@ def _interrupt(args: list[str], cwd: Path, ready: str, started: float = 0.5
     """Start ``pypack ARGS``, wait for ``ready`` on stdout, send SIGINT after ``started``
     seconds and return the finished process."""
     proc = subprocess.Popen([*PYPACK, *args], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=terminal_sigint)
     assert proc.stdout is not None
     head = proc.stdout.readline()
     assert ready in head, head

@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+from faults import terminal_sigint
 
 from pypack import _core
 from pypack.core import Status
@@ -102,7 +103,8 @@ def test_ctrl_c_ends_a_long_stage_within_a_second(tmp_path) -> None:
         "except KeyboardInterrupt as exc:\n"
         "    print('interrupted', exc, flush=True)\n"
         "    sys.exit(130)\n")
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                            preexec_fn=terminal_sigint)
     try:
         assert proc.stdout.readline().strip() == "running"
         time.sleep(1.5)                       # well inside the 1e8-step stage
