@@ -117,3 +117,22 @@ def test_ctrl_c_ends_a_long_stage_within_a_second(tmp_path) -> None:
     assert proc.returncode == 130, out
     assert "interrupted in the compiled core after" in out
     assert elapsed < 3.0          # ~0.1 s of stepping between two checks, plus exit
+
+
+def test_simulate_inputs_name_what_is_wrong_and_take_numpy_scalars() -> None:
+    import pytest
+
+    import pypack
+
+    scene = pypack.Scene.from_dict({"domain": {"dimension": 2, "length": 0.4, "height": 0.2}})
+    x = np.array([[0.1, 0.1], [0.3, 0.1]])
+    args = {"positions": x, "velocities": np.zeros_like(x), "radii": np.full(2, 0.01),
+            "scene": scene, "duration": 0.01}
+    with pytest.raises(pypack.ParameterError, match="positions must be real numbers"):
+        pypack.simulate(**(args | {"positions": x + 0j}))
+    with pytest.raises(pypack.ParameterError, match=r"spins must have shape \(2,\) in 2D"):
+        pypack.simulate(**args, spins=np.zeros((2, 2)))
+    with pytest.raises(pypack.ParameterError, match="threads must be an integer >= 1"):
+        pypack.simulate(**args, threads=np.int64(0))
+    state = pypack.simulate(**(args | {"duration": np.float32(0.01)}), threads=np.int64(1))
+    assert state.info["steps"] == 100 and state.info["threads"] == 1
