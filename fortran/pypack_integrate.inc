@@ -163,10 +163,12 @@
       if (.not. allocated(work%f)) then
         allocate(work%f(nd, n, p%nthreads), work%tq(ns, size(tq, 2), p%nthreads), &
                  work%overlap(p%nthreads))
-        work%f = 0.0_dp              ! slots of threads the runtime did not start stay 0
-        work%tq = 0.0_dp
-        work%overlap = 0.0_dp
       end if
+      ! Every slot is cleared here, not by its thread: a slot whose thread the runtime
+      ! does not start in this step (a smaller team) must add nothing.
+      work%f = 0.0_dp
+      if (p%rotations) work%tq = 0.0_dp
+      work%overlap = 0.0_dp
       !$omp parallel num_threads(p%nthreads) default(shared) private(i, t, team, lo, hi)
       t = 1
       team = 1
@@ -174,9 +176,6 @@
       !$ team = omp_get_num_threads()
       lo = int((int(t - 1, int64) * n) / team) + 1
       hi = int((int(t, int64) * n) / team)
-      work%f(:, :, t) = 0.0_dp
-      if (p%rotations) work%tq(:, :, t) = 0.0_dp
-      work%overlap(t) = 0.0_dp
       do i = lo, hi
         call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, &
                       work%f(:, :, t), work%tq(:, :, t), work%overlap(t))

@@ -97,26 +97,51 @@ INT32_MAX = 2**31 - 1
 CHECK_PARTICLE_STEPS = 1_000_000
 
 
-@contextlib.contextmanager
-def _interrupt_flag() -> Iterator[list[int]]:
-    """A list that receives the signal number when Ctrl-C arrives during the block.
+class _Interrupts:
+    """Ctrl-C while the compiled core runs a stage.
 
-    In the main thread, with Python's default SIGINT handler in place, the handler is
-    swapped for one that only records the signal; the compiled core asks for it through
-    its progress callback and stops within a fraction of a second. Elsewhere (worker
-    threads, or a caller with its own handler, such as a study) the callback still runs,
-    which lets that handler run.
+    In the main thread, while the stage runs, SIGINT only records itself (a handler that
+    cannot raise). The core asks :meth:`progress` every few steps; it then acts as the
+    caller's handler would: with Python's default handler Ctrl-C stops the stage at once;
+    a handler of the caller's own (a study's) is called right there, inside the callback
+    where its exception can be caught, and the stage stops only if it raises. An ignored
+    SIGINT (SIG_IGN) stays ignored, and outside the main thread nothing is swapped.
     """
-    flag: list[int] = []
-    swap = (threading.current_thread() is threading.main_thread()
-            and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
-    if swap:
-        signal.signal(signal.SIGINT, lambda signum, frame: flag.append(signum))
-    try:
-        yield flag
-    finally:
+
+    def __init__(self) -> None:
+        self.pending = 0
+        self.stop = False
+        self.error: BaseException | None = None
+        main = threading.current_thread() is threading.main_thread()
+        self.previous = signal.getsignal(signal.SIGINT) if main else None
+
+    def _record(self, signum: int, frame: Any) -> None:
+        self.pending += 1
+
+    def progress(self, steps: int) -> int:
+        """Asked by the core between steps: 1 stops the stage."""
+        while self.pending:
+            self.pending -= 1
+            if self.previous is signal.default_int_handler:
+                self.stop = True
+            elif callable(self.previous):
+                try:
+                    self.previous(signal.SIGINT, None)
+                except BaseException as exc:          # noqa: BLE001 - re-raised after
+                    self.error, self.stop = exc, True
+        return 1 if self.stop else 0
+
+    @contextlib.contextmanager
+    def watching(self) -> Iterator[_Interrupts]:
+        swap = callable(self.previous)
         if swap:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
+            signal.signal(signal.SIGINT, self._record)
+        try:
+            yield self
+        finally:
+            if swap:
+                signal.signal(signal.SIGINT, self.previous)
+            self.progress(0)                     # a Ctrl-C after the last check
 
 
 def cell_order(positions: np.ndarray, cell: float) -> np.ndarray:
@@ -179,7 +204,9 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     Parameters
     ----------
     positions : (N, dim) array_like, m
-        Centres; the domain is [0, L] (x [0, B] in 3D) laterally with a floor at 0.
+        Centres, with a floor at 0: a box is [0, L] (x [0, B] in 3D) laterally (the
+        periodic axes of a periodic box are wrapped into it); a cylinder's centres are
+        measured from its axis, x = y = 0.
     velocities : (N, dim) array_like, m/s
     radii : (N,) array_like, m
     scene : Scene
@@ -237,18 +264,10 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
                   np.asfortranarray(w[:, order]) if rotations else w, r[order])
 
     t0 = time.perf_counter()
-    with _interrupt_flag() as interrupted:
-
-        def progress(steps: int) -> int:
-            """Asked by the core between steps; a caller's SIGINT handler runs here."""
-            try:
-                return 1 if interrupted else 0
-            except KeyboardInterrupt:     # raised by that handler: stop the stage cleanly
-                interrupted.append(signal.SIGINT)
-                return 1
-
+    interrupts = _Interrupts()
+    with interrupts.watching():
         steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
-            progress=progress,
+            progress=interrupts.progress,
             check_every=max(1, min(nsteps, CHECK_PARTICLE_STEPS // n)),
             x=x, v=v, w=w, r=r, box=box, period=period, cylinder_radius=cylinder_radius,
             density=scene.particles.density,
@@ -264,7 +283,9 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
             integrator=INTEGRATORS[dyn.integrator], nthreads=threads,
             nsteps=nsteps, nke=KE_SAMPLES)
     wall = time.perf_counter() - t0
-    if interrupted or status == Status.INTERRUPTED:
+    if interrupts.error is not None:
+        raise interrupts.error
+    if interrupts.stop or status == Status.INTERRUPTED:
         raise KeyboardInterrupt(f"interrupted in the compiled core after {int(steps)} of "
                                 f"{nsteps} steps of a settling stage")
     raise_for_status(int(status), scene, dt, int(steps), float(max_overlap))

@@ -142,7 +142,8 @@ class Particles(Section):
 
     _name = "particles"
     _rules = ("With `gaussian`: `particles.min` ≤ `particles.mean` ≤ `particles.max`; with "
-              "`lognormal` and `uniform`: `particles.min` ≤ `particles.max`.",
+              "`lognormal`: `particles.min` ≤ `particles.median` ≤ `particles.max`; with "
+              "`uniform`: `particles.min` ≤ `particles.max`.",
               "With `discrete`: `radii` and `fractions` of the same length, fractions "
               "summing to 1.",
               "With `table`: `diameters` strictly increasing, `passing` of the same length, "
@@ -201,6 +202,10 @@ class Particles(Section):
         if kind in ("gaussian", "lognormal", "uniform") and self.min > self.max:
             raise ParameterError(
                 f"particles.min = {self.min:g} m must not exceed particles.max = {self.max:g} m")
+        if kind == "lognormal" and not self.min <= self.median <= self.max:
+            raise ParameterError(
+                f"particles.median = {self.median:g} m must lie in [particles.min, "
+                f"particles.max] = [{self.min:g}, {self.max:g}] m")
         if kind == "gaussian" and not self.min <= self.mean <= self.max:
             raise ParameterError(
                 f"particles.mean = {self.mean:g} m must lie in [particles.min, particles.max]"
@@ -372,7 +377,9 @@ class Layers(Section):
                       doc="Bed height of the stop test: the mean of the column tops "
                           "(`surface`) or max(z + r) (`max`).")
     max_tries: int = spec(200_000, 1, kind=int,
-                           doc="Consecutive failed RSA tries before `RSASaturationError`.")
+                          doc="RSA tries: with `placement = \"law\"` per radius (then it is "
+                              "carried over), with `per-try` consecutive failures before "
+                              "`RSASaturationError`.")
     #: False (the paper's Algorithm 1): each RSA try draws a new radius, so near
     #: saturation the placed radii lean small. True: a drawn radius is retried until placed
     #: (the exact size law), which can saturate in a slab only a few large diameters thick.
@@ -449,8 +456,10 @@ class Scene:
     #: ``particles.radius`` (congruent) or ``particles.max`` and ``particles.min``.
     _rules: ClassVar[tuple[str, ...]] = (
         "`domain.length` (and `domain.width` in 3D), or 2 `domain.radius`, ≥ 2 r_max, one "
-        "largest diameter; a periodic axis needs ≥ 6 r_max (the minimum image of the "
-        "contact cells).",
+        "largest diameter; a periodic axis needs ≥ 6 r_max and ≥ twice the contact reach "
+        "max(2 r_max, `forces.nearfield.cutoff`) + `dynamics.skin` r_max (the minimum "
+        "image).",
+        '`layers.keep_radius = true` only with `layers.placement = "per-try"`.',
         '`layers.placement = "per-try"` only with the `congruent` and `gaussian` laws.',
         "`domain.height` ≥ 2 r_min, one smallest diameter.",
         "`layers.thickness` ≥ 2 r_max.",
@@ -475,11 +484,23 @@ class Scene:
                 f"the domain ({across:g} m across) is narrower than one particle (diameter "
                 f"{2 * r_max:g} m); domain.length/width (or 2 domain.radius) must be "
                 ">= 2 r_max")
-        if self.domain.periodic and across < PERIODIC_MIN_RADII * r_max:
+        if self.domain.periodic:
+            # The contact cells, max(2 r_max, cut-off) + skin wide, must fit twice into a
+            # period, so that the minimum image is the only image within reach.
+            reach = (max(2.0 * r_max, self.forces.nearfield.cutoff)
+                     + self.dynamics.skin * r_max)
+            need = max(PERIODIC_MIN_RADII * r_max, 2.0 * reach)
+            if across < need:
+                raise ParameterError(
+                    f"a periodic domain.length/width of {across:g} m is below {need:g} m, "
+                    f"twice the contact reach max(2 r_max, forces.nearfield.cutoff) + "
+                    f"dynamics.skin r_max = {reach:g} m (and at least "
+                    f"{PERIODIC_MIN_RADII:g} r_max): a particle would reach more than one "
+                    "image of another; widen the domain or lower the skin or cut-off")
+        if self.layers.keep_radius and self.layers.placement != "per-try":
             raise ParameterError(
-                f"a periodic domain.length/width of {across:g} m is below "
-                f"{PERIODIC_MIN_RADII:g} r_max = {PERIODIC_MIN_RADII * r_max:g} m: a particle "
-                "would touch more than one image of another; widen the domain")
+                'layers.keep_radius = true applies to layers.placement = "per-try" only; '
+                'the default placement = "law" already places the law\'s radii')
         if (self.layers.placement == "per-try"
                 and self.particles.distribution not in ("congruent", "gaussian")):
             raise ParameterError(

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy import special
+from scipy import stats
 
 if TYPE_CHECKING:
     from .scene import Particles
@@ -50,14 +50,11 @@ def truncated_normal_moments(mean: float, std: float, lo: float, hi: float) -> t
     return m, math.sqrt(var)
 
 
-def _phi(t: np.ndarray) -> np.ndarray:
-    """Standard normal CDF."""
-    return 0.5 * (1.0 + special.erf(t / math.sqrt(2.0)))
-
-
-def _phi_inv(u: np.ndarray) -> np.ndarray:
-    """Inverse standard normal CDF."""
-    return math.sqrt(2.0) * special.erfinv(2.0 * u - 1.0)
+def _truncated_standard(lo: float, hi: float, centre: float, scale: float) -> Any:
+    """The standard normal truncated to [(lo - centre) / scale, (hi - centre) / scale]
+    (scipy's truncnorm, accurate also far in a tail, where differences of the normal CDF
+    cancel)."""
+    return stats.truncnorm((lo - centre) / scale, (hi - centre) / scale)
 
 
 class SizeLaw:
@@ -133,23 +130,18 @@ class TruncatedNormal(_Bounded):
     lo: float
     hi: float
 
-    def _bounds(self) -> tuple[float, float]:
-        return (float(_phi(np.array((self.lo - self.mean) / self.std))),
-                float(_phi(np.array((self.hi - self.mean) / self.std))))
-
     def quantile(self, u: np.ndarray) -> np.ndarray:
         if self.std == 0.0:
             return np.full(np.shape(u), min(max(self.mean, self.lo), self.hi))
-        a, b = self._bounds()
-        return np.clip(self.mean + self.std * _phi_inv(a + np.asarray(u) * (b - a)),
-                       self.lo, self.hi)
+        t = _truncated_standard(self.lo, self.hi, self.mean, self.std).ppf(np.asarray(u))
+        return np.clip(self.mean + self.std * t, self.lo, self.hi)
 
     def cdf(self, r: Any) -> np.ndarray:
         r = np.asarray(r, dtype=np.float64)
         if self.std == 0.0:
             return (r >= min(max(self.mean, self.lo), self.hi)).astype(np.float64)
-        a, b = self._bounds()
-        return np.clip((_phi((r - self.mean) / self.std) - a) / (b - a), 0.0, 1.0)
+        law = _truncated_standard(self.lo, self.hi, self.mean, self.std)
+        return np.clip(law.cdf((r - self.mean) / self.std), 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -162,22 +154,22 @@ class TruncatedLogNormal(_Bounded):
     lo: float
     hi: float
 
-    def _t(self, r: Any) -> np.ndarray:
-        return (np.log(np.asarray(r, dtype=np.float64)) - math.log(self.median)) / self.sigma
+    def _log_law(self) -> Any:
+        return _truncated_standard(math.log(self.lo), math.log(self.hi),
+                                   math.log(self.median), self.sigma)
 
     def quantile(self, u: np.ndarray) -> np.ndarray:
         if self.sigma == 0.0:
             return np.full(np.shape(u), min(max(self.median, self.lo), self.hi))
-        a, b = float(_phi(self._t(self.lo))), float(_phi(self._t(self.hi)))
-        t = _phi_inv(a + np.asarray(u) * (b - a))
+        t = self._log_law().ppf(np.asarray(u))
         return np.clip(self.median * np.exp(self.sigma * t), self.lo, self.hi)
 
     def cdf(self, r: Any) -> np.ndarray:
         r = np.asarray(r, dtype=np.float64)
         if self.sigma == 0.0:
             return (r >= min(max(self.median, self.lo), self.hi)).astype(np.float64)
-        a, b = float(_phi(self._t(self.lo))), float(_phi(self._t(self.hi)))
-        return np.clip((_phi(self._t(np.maximum(r, 1e-300))) - a) / (b - a), 0.0, 1.0)
+        t = (np.log(np.maximum(r, 1e-300)) - math.log(self.median)) / self.sigma
+        return np.clip(self._log_law().cdf(t), 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -217,11 +209,11 @@ class Discrete(SizeLaw):
 
     @property
     def r_min(self) -> float:   # type: ignore[override]
-        return min(self.radii)
+        return min(r for r, n in zip(self.radii, self.number, strict=True) if n > 0.0)
 
     @property
     def r_max(self) -> float:   # type: ignore[override]
-        return max(self.radii)
+        return max(r for r, n in zip(self.radii, self.number, strict=True) if n > 0.0)
 
     def quantile(self, u: np.ndarray) -> np.ndarray:
         edges = np.cumsum(self.number)

@@ -345,3 +345,16 @@ def test_limits_of_container_validation():
                    {"dimension": 3, "shape": "cylinder", "radius": 0.01, "height": 0.1}):
         pypack.Scene.from_dict({"domain": domain, "particles": {"radius": 0.01},
                                 "layers": {"thickness": 0.05}})
+
+
+def test_periodic_length_must_hold_twice_the_contact_reach() -> None:
+    """6 r_max is not enough with a wide Verlet skin or a near-field cut-off: the period
+    must hold twice max(2 r_max, cut-off) + skin r_max, checked before anything runs."""
+    base = {"domain": {"dimension": 2, "length": 0.06, "height": 0.05, "periodic": True},
+            "particles": {"radius": 0.01}, "layers": {"thickness": 0.05}}
+    pypack.Scene.from_dict(base)                                   # 6 r_max, skin 0.2: fine
+    with pytest.raises(pypack.ParameterError, match="dynamics.skin"):
+        pypack.Scene.from_dict(base | {"dynamics": {"skin": 1.5}})
+    near = {"nearfield": {"alpha1": 1e-6, "beta1": 2.0, "cutoff": 0.035}}
+    with pytest.raises(pypack.ParameterError, match="forces.nearfield.cutoff"):
+        pypack.Scene.from_dict(base | {"forces": near})

@@ -136,3 +136,41 @@ def test_simulate_inputs_name_what_is_wrong_and_take_numpy_scalars() -> None:
         pypack.simulate(**args, threads=np.int64(0))
     state = pypack.simulate(**(args | {"duration": np.float32(0.01)}), threads=np.int64(1))
     assert state.info["steps"] == 100 and state.info["threads"] == 1
+
+
+def test_ctrl_c_with_the_callers_own_raising_handler_leaves_the_core_cleanly(tmp_path) -> None:
+    """A caller's SIGINT handler that raises (a study's second Ctrl-C) is run inside the
+    core's progress callback; its exception comes out of simulate as itself, with no
+    call-back failure from f2py."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "own_handler.py"
+    script.write_text(
+        "import signal, sys, numpy as np, pypack\n"
+        "class Mine(Exception): pass\n"
+        "def handler(signum, frame): raise Mine('second Ctrl-C')\n"
+        "signal.signal(signal.SIGINT, handler)\n"
+        "s = pypack.Scene.from_dict({'domain': {'dimension': 2, 'length': 1.0, 'height': 0.5},"
+        " 'dynamics': {'settle_time': 1.0e4, 'dt': 1e-4}})\n"
+        "x = np.column_stack([np.linspace(0.02, 0.98, 40), np.full(40, 0.2)])\n"
+        "print('running', flush=True)\n"
+        "try:\n"
+        "    pypack.simulate(x, np.zeros_like(x), np.full(40, 0.01), s, 1.0e4)\n"
+        "except Mine as exc:\n"
+        "    print('caught', exc, flush=True)\n"
+        "    sys.exit(3)\n")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, preexec_fn=terminal_sigint)
+    try:
+        assert proc.stdout.readline().strip() == "running"
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 3, (out, err)
+    assert "caught second Ctrl-C" in out
+    assert "Call-back" not in err and "capi_return" not in err

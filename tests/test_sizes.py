@@ -289,3 +289,32 @@ def test_limits_of_validation_are_where_stated():
     build({"distribution": "table", "diameters": [0.01, 0.02, 0.03, 0.04],
            "passing": [0.0, 0.5, 0.5, 1.0]})
     build(GAUSSIAN, placement="per-try")
+
+
+def test_lognormal_far_in_its_upper_tail_is_sampled_by_its_law() -> None:
+    """median 15 mm, sigma 0.0866, truncated to [10, 20] mm: draws follow scipy's
+    truncated normal of ln r (no collapse onto a few values in the tail)."""
+    from pypack.sizes import TruncatedLogNormal
+
+    law = TruncatedLogNormal(0.015, 0.0866, 0.01, 0.02)
+    x = law.sample(np.random.default_rng(3), 20000)
+    a, b = (np.log(0.01) - np.log(0.015)) / 0.0866, (np.log(0.02) - np.log(0.015)) / 0.0866
+    ref = stats.truncnorm(a, b, loc=np.log(0.015), scale=0.0866)
+    assert stats.kstest(np.log(x), ref.cdf).pvalue > 1e-3
+    assert len(np.unique(x)) > 19000
+
+
+def test_size_law_keys_refused_or_accepted_where_they_should_be() -> None:
+    base = {"domain": {"dimension": 2, "length": 0.5, "height": 0.1},
+            "layers": {"thickness": 0.1}}
+    with pytest.raises(pypack.ParameterError, match="particles.median"):
+        pypack.Scene.from_dict(base | {"particles": {"distribution": "lognormal",
+                                                     "median": 0.005, "sigma": 0.05,
+                                                     "min": 0.01, "max": 0.011}})
+    with pytest.raises(pypack.ParameterError, match="layers.keep_radius"):
+        pypack.Scene.from_dict(base | {"layers": {"thickness": 0.1, "keep_radius": True}})
+    # a radius with no share sets neither bound (it is never drawn)
+    zero = pypack.Scene.from_dict(base | {"particles": {"distribution": "discrete",
+                                                        "radii": [0.01, 0.4],
+                                                        "fractions": [1.0, 0.0]}})
+    assert zero.particles.r_max == 0.01
