@@ -82,9 +82,11 @@ def test_stop_rules():
 
 
 def test_gaussian_radii_follow_the_truncated_law():
-    """With layers.keep_radius the placed radii of a Gaussian pack follow the truncated
-    law: within [min, max], its mean and std within 4 standard errors."""
-    s = small_scene(2, **{"layers.keep_radius": True, "particles.distribution": "gaussian",
+    """With per-try placement and layers.keep_radius the placed radii of a Gaussian pack
+    follow the truncated law: within [min, max], its mean and std within 4 standard
+    errors."""
+    s = small_scene(2, **{"layers.keep_radius": True, "layers.placement": "per-try",
+                          "particles.distribution": "gaussian",
                           "particles.mean": 0.01,
                           "particles.std": 0.002, "particles.min": 0.008,
                           "particles.max": 0.014, "domain.length": 1.0,
@@ -111,7 +113,7 @@ def test_redrawn_radii_lean_small_near_saturation():
 
     def placed(phi0: float, keep: bool) -> np.ndarray:
         s = small_scene(2, **law, **{"layers.density": phi0, "layers.keep_radius": keep,
-                                     "layers.thickness": 0.1})
+                                     "layers.placement": "per-try", "layers.thickness": 0.1})
         return np.concatenate([rsa_layer(np.zeros((0, 2)), np.zeros(0), s, 0.0, 0.1,
                                          rng_state(k))[1] for k in range(16)])
 
