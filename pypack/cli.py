@@ -303,7 +303,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         except RunInterrupted as exc:
             return _fail(exc, args.debug, f"pypack: {exc}", EXIT_INTERRUPTED)
         except KeyboardInterrupt as exc:
-            where = "; nothing was written" if args.command == "pack" else ""
+            # Ctrl-C before a study has its own handler in place (while it plans), or in
+            # any other command: say what to do next.
+            where = {"pack": "; nothing was written",
+                     "study": "; finished packs are kept, resume with: pypack study "
+                              f"{getattr(args, 'study', '')} -o {getattr(args, 'output', '')}"
+                              " --resume"}.get(args.command, "")
             text = str(exc) or f"interrupted{where}"
             return _fail(exc, args.debug, f"pypack: {text}", EXIT_INTERRUPTED)
         except PypackError as exc:
