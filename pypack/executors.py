@@ -151,12 +151,7 @@ def run_serial(tasks: list[Task], stop: Stop, deliver: Deliver, log: Log) -> Out
         if stop.requested:
             break
         kind, payload = _attempt(task, lambda: stop.requested)
-        if kind == "done":
-            deliver(task, payload)
-        elif kind == "failed":
-            out.failures.append(f"{task.name}: {payload}")
-        elif kind == "error":
-            raise PypackError(f"pack {task.name} raised an unexpected error:\n{payload}")
+        _take(out, deliver, task, kind, payload, "in this process")
     if stop.requested:
         log("interrupt: the running pack stopped at its stage boundary; no new pack starts")
     return out
