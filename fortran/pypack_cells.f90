@@ -138,20 +138,25 @@ contains
 
   !> Build the half neighbour list from the grid: pairs j > i with
   !> |x_j - x_i| < max(r_i + r_j, cutoff) + skin (minimum image on periodic axes). The
-  !> grid's cells must be at least max(2 r_max, cutoff) + skin wide.
-  subroutine neighbour_list_build(nl, grid, x, r, cutoff, skin)
+  !> grid's cells must be at least max(2 r_max, cutoff) + skin wide. With rows = m < n,
+  !> only the rows i <= m are filled: particles m+1..n are held fixed by the caller and
+  !> need no pairs among themselves (docs/model.md, section 3, active zone).
+  subroutine neighbour_list_build(nl, grid, x, r, cutoff, skin, rows)
     type(neighbour_list), intent(inout) :: nl
     type(cell_grid), intent(in) :: grid
     real(dp), intent(in) :: x(:, :), r(:)
     real(dp), intent(in) :: cutoff, skin
+    integer, intent(in), optional :: rows
     integer :: nd, n, i, j, k, c, cx(3), ox(3), o1, o2, o3, lo3(3), hi3(3), nb, cell, count, &
-               cc(3)
+               cc(3), nrows
     real(dp) :: reach, d2, dx(size(x, 1)), inv_period(size(x, 1))
     logical :: periodic
     integer, allocatable :: grown(:)
 
     nd = size(x, 1)
     n = size(x, 2)
+    nrows = n
+    if (present(rows)) nrows = min(n, max(0, rows))
     if (allocated(nl%start)) then
       if (size(nl%start) /= n + 1) deallocate(nl%start)
     end if
@@ -175,6 +180,7 @@ contains
     cx = 0
     do i = 1, n
       nl%start(i) = count + 1
+      if (i > nrows) cycle          ! a held particle's row: no pairs among held ones
       c = grid%cell_of(i)
       do k = 1, nd
         cx(k) = mod(c, grid%ncell(k))

@@ -7,10 +7,11 @@
 !> with rotations on (ns = 1 in 2D, 3 in 3D) and (ns, 0) with rotations off.
 !> period(k) > 0 makes lateral axis k periodic (no side walls there); cylinder_radius > 0
 !> replaces the lateral walls of a 3D scene by a vertical cylinder through x = y = 0.
+!> The last n_held particles are held fixed, at rest (the active zone, docs/model.md, section 3).
 subroutine settle(x, v, w, r, nd, n, ns, nw, box, period, cylinder_radius, density, young, poisson, young_wall, &
                   poisson_wall, damping, friction, wall_friction, gravity, drag, vfluid, alpha1, beta1, &
                   alpha2, beta2, cutoff, dt, skin, max_overlap_bound, ke_stop, ke_stop_from, &
-                  integrator, &
+                  integrator, n_held, &
                   nthreads, nsteps, nke, check_every, progress, steps_done, nrebuilds, &
                   max_overlap, ke, ke_step, status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
@@ -27,7 +28,8 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, period, cylinder_radius, densi
                                 friction, wall_friction, gravity, drag, alpha1, beta1, &
                                 alpha2, beta2, &
                                 cutoff, dt, skin, max_overlap_bound, ke_stop
-  integer(c_int), intent(in) :: ke_stop_from, integrator, nthreads, nsteps, nke, check_every
+  integer(c_int), intent(in) :: ke_stop_from, integrator, n_held, nthreads, nsteps, nke, &
+                                check_every
   integer(c_int), external :: progress    ! asked every check_every steps: non-zero stops
   !f2py integer(c_int) :: steps, stop_now
   !f2py stop_now = progress(steps)
@@ -54,6 +56,7 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, period, cylinder_radius, densi
     if (minval(r) <= 0.0_c_double) return
   end if
   if (dt <= 0.0_c_double .or. skin <= 0.0_c_double .or. density <= 0.0_c_double) return
+  if (n_held < 0 .or. n_held > n) return
   if (any(period(nd:3) /= 0.0_c_double) .or. any(period < 0.0_c_double)) return
   if (cylinder_radius < 0.0_c_double .or. (cylinder_radius > 0.0_c_double .and. &
       (nd /= 3 .or. any(period > 0.0_c_double)))) return
@@ -84,6 +87,7 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, period, cylinder_radius, densi
   p%max_overlap = max_overlap_bound
   p%ke_stop = ke_stop
   p%ke_stop_from = ke_stop_from
+  p%n_held = n_held
   p%integrator = integrator
   p%nthreads = max(1, nthreads)
   p%rotations = nw > 0

@@ -7,6 +7,10 @@
   !> Fortran.
   !> w is (ns, n) when p%rotations, (ns, 0) otherwise: no spin work, no moments.
   !> ke(k) is the kinetic energy (J) after step ke_step(k); unused samples keep step 0.
+  !> The last p%n_held particles are held fixed (active zone, docs/model.md, section 3):
+  !> they act as contact partners of the moving ones with their given position and
+  !> velocity (the caller passes them at rest), and cost no integration, no gravity, no
+  !> walls and no pairs among themselves.
   subroutine settle(p, n, x, v, w, r, nsteps, check_every, progress, steps_done, nrebuilds, &
                     max_overlap, ke, ke_step, status)
     type(settle_params), intent(in) :: p
@@ -25,7 +29,7 @@
     type(neighbour_list) :: nl
     type(thread_forces) :: work
     real(dp) :: reach, half_skin2, step_overlap, drift, energy
-    integer :: step, nke, next_sample, isample
+    integer :: step, nke, next_sample, isample, nm
     integer, parameter :: ke_stop_every = 100
 
     status = status_ok
@@ -35,6 +39,8 @@
     ke = 0.0_dp
     ke_step = 0
     if (n == 0 .or. nsteps <= 0) return
+    nm = n - min(n, max(0, p%n_held))          ! moving particles: 1..nm
+    if (nm == 0) return
 
     allocate(mass(n), inv_m(n), inv_r(n), xref(nd, n), f(nd, n))
     mass = p%density * (4.0_dp / 3.0_dp) * pi * r**3
@@ -56,14 +62,14 @@
     isample = 1
     next_sample = sample_step(1)
     do step = 1, nsteps
-      call compute_forces(p, n, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, step_overlap, &
-                          work)
+      call compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, &
+                          step_overlap, work)
       max_overlap = max(max_overlap, step_overlap)
       if (step_overlap > p%max_overlap) then
         status = status_overlap
         exit
       end if
-      call advance(p, n, x, v, w, f, tq, inv_m, inv_j, xref, drift)
+      call advance(p, nm, x, v, w, f, tq, inv_m, inv_j, xref, drift)
       steps_done = step
       if (.not. ieee_is_finite(drift)) then
         status = status_nonfinite
@@ -81,7 +87,11 @@
       end if
       if (p%ke_stop > 0.0_dp .and. step >= p%ke_stop_from .and. mod(step, ke_stop_every) == 0) then
         energy = kinetic_energy(n, v, w, mass, r)
-        if (energy < p%ke_stop * n) exit
+        ! Settled: slow, and no moving particle in flight (under gravity a particle at
+        ! rest touches something; a low energy alone can be a bounce at its apex).
+        if (energy < p%ke_stop * nm) then
+          if (all_touching(p, n, nm, x, r, nl)) exit
+        end if
       end if
       if (check_every > 0) then
         if (mod(step, check_every) == 0) then
@@ -120,7 +130,7 @@
       if (p%periodic) call wrap_positions(p, n, x)
       call grid_build(grid, x, reach, stat, p%period)
       if (stat /= status_ok) return
-      call neighbour_list_build(nl, grid, x, r, p%cutoff, p%skin)
+      call neighbour_list_build(nl, grid, x, r, p%cutoff, p%skin, rows=nm)
       call pair_coefficients(p, n, r, mass, nl, pair_k, pair_d)
       xref = x
       nrebuilds = nrebuilds + 1
@@ -130,11 +140,12 @@
   !> Total force and moment on every particle: gravity, drag, pair contacts from the
   !> half list (Newton's third law), near-field pairs, walls. step_overlap returns the
   !> largest delta / min(r_i, r_j) of this step. work holds the per-thread buffers of the
-  !> parallel loop (allocated here on first use; untouched with one thread).
-  subroutine compute_forces(p, n, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, &
+  !> parallel loop (allocated here on first use; untouched with one thread). Only the
+  !> moving particles 1..nm get forces; entries nm+1..n of f and tq are scratch.
+  subroutine compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, &
                             step_overlap, work)
     type(settle_params), intent(in) :: p
-    integer, intent(in) :: n
+    integer, intent(in) :: n, nm
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
     type(neighbour_list), intent(in) :: nl
     real(dp), intent(in) :: pair_k(:), pair_d(:)
@@ -144,14 +155,14 @@
     integer :: i, j, t, team, lo, hi
 
     if (p%use_drag) then
-      do i = 1, n
+      do i = 1, nm
         f(:, i) = -p%drag * (v(:, i) - p%vfluid(1:nd))          ! drag -c (v - v_fluid)
       end do
     else
-      f = 0.0_dp
+      f(:, 1:nm) = 0.0_dp
     end if
-    f(nd, :) = f(nd, :) - mass * p%gravity                      ! jamming force, -z / -y
-    if (p%rotations) tq = 0.0_dp
+    f(nd, 1:nm) = f(nd, 1:nm) - mass(1:nm) * p%gravity          ! jamming force, -z / -y
+    if (p%rotations) tq(:, 1:nm) = 0.0_dp
     step_overlap = 0.0_dp
 
     ! Pair rows in parallel only with several threads; one thread runs the plain loop
@@ -174,21 +185,21 @@
       team = 1
       !$ t = omp_get_thread_num() + 1
       !$ team = omp_get_num_threads()
-      lo = int((int(t - 1, int64) * n) / team) + 1
-      hi = int((int(t, int64) * n) / team)
+      lo = int((int(t - 1, int64) * nm) / team) + 1
+      hi = int((int(t, int64) * nm) / team)
       do i = lo, hi
         call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, &
                       work%f(:, :, t), work%tq(:, :, t), work%overlap(t))
       end do
       !$omp end parallel
       ! The combine is serial: a few adds per particle, cheaper than a second barrier.
-      do j = 1, n
+      do j = 1, nm
         do t = 1, size(work%f, 3)
           f(:, j) = f(:, j) + work%f(:, j, t)
         end do
       end do
       if (p%rotations) then
-        do j = 1, n
+        do j = 1, nm
           do t = 1, size(work%tq, 3)
             tq(:, j) = tq(:, j) + work%tq(:, j, t)
           end do
@@ -196,14 +207,52 @@
       end if
       step_overlap = maxval(work%overlap)
     else
-      do i = 1, n
+      do i = 1, nm
         call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, f, tq, &
                       step_overlap)
       end do
     end if
 
-    call wall_contacts(p, n, x, v, w, r, mass, inv_r, f, tq, step_overlap)
+    call wall_contacts(p, n, nm, x, v, w, r, mass, inv_r, f, tq, step_overlap)
   end subroutine compute_forces
+
+  !> Whether every moving particle 1..nm touches a particle (moving or held) or a wall.
+  function all_touching(p, n, nm, x, r, nl) result(all_touch)
+    type(settle_params), intent(in) :: p
+    integer, intent(in) :: n, nm
+    real(dp), intent(in) :: x(nd, n), r(n)
+    type(neighbour_list), intent(in) :: nl
+    logical :: all_touch
+    logical, allocatable :: touch(:)
+    integer :: i, j, k, axis
+    real(dp) :: dx(nd), inv_period(nd)
+
+    allocate(touch(n))
+    touch = .false.
+    inv_period = 0.0_dp
+    where (p%period(1:nd) > 0.0_dp) inv_period = 1.0_dp / p%period(1:nd)
+    do i = 1, nm
+      if (x(nd, i) < r(i)) touch(i) = .true.
+      if (p%cylinder) then
+        if (sqrt(sum(x(1:nd - 1, i)**2)) > p%cylinder_radius - r(i)) touch(i) = .true.
+      else
+        do axis = 1, nd - 1
+          if (p%period(axis) > 0.0_dp) cycle
+          if (x(axis, i) < r(i) .or. x(axis, i) > p%box(axis) - r(i)) touch(i) = .true.
+        end do
+      end if
+      do k = nl%start(i), nl%start(i + 1) - 1
+        j = nl%items(k)
+        dx = x(:, j) - x(:, i)
+        if (p%periodic) dx = dx - p%period(1:nd) * anint(dx * inv_period)
+        if (sum(dx * dx) < (r(i) + r(j))**2) then
+          touch(i) = .true.
+          touch(j) = .true.
+        end if
+      end do
+    end do
+    all_touch = all(touch(1:nm))
+  end function all_touching
 
   !> Wrap the periodic coordinates into [0, period).
   subroutine wrap_positions(p, n, x)
@@ -220,14 +269,14 @@
   !> x_k = box(k) on each lateral axis that is not periodic, or (cylinder) the curved
   !> wall at distance R from the vertical axis through x = y = 0. Same law as a pair
   !> with r* = r_i, m* = m_i and the wall's E* (docs/model.md, section 2).
-  subroutine wall_contacts(p, n, x, v, w, r, mass, inv_r, f, tq, step_overlap)
+  subroutine wall_contacts(p, n, nm, x, v, w, r, mass, inv_r, f, tq, step_overlap)
     type(settle_params), intent(in) :: p
-    integer, intent(in) :: n
+    integer, intent(in) :: n, nm
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
     real(dp), intent(inout) :: f(:, :), tq(:, :), step_overlap
     integer :: i, axis
     real(dp) :: normal(nd), rho
-    do i = 1, n
+    do i = 1, nm                                                ! held particles: no walls
       if (x(nd, i) < r(i)) call wall_contact(i, unit_normal(nd, -1.0_dp), r(i) - x(nd, i))
       if (p%cylinder) then
         rho = sqrt(sum(x(1:nd - 1, i)**2))
@@ -432,7 +481,8 @@
     if (p%rotations) mvec = wedge(nvec, slip * u)
   end subroutine contact_law
 
-  !> One theta = 0 step (docs/model.md, section 3). Algorithm 2 advances x with v(t+dt); forward Euler
+  !> One theta = 0 step (docs/model.md, section 3) of the particles 1..n (the moving
+  !> ones). Algorithm 2 advances x with v(t+dt); forward Euler
   !> with v(t). drift is the largest squared displacement since the last list build,
   !> or NaN/Inf if the state is no longer finite.
   subroutine advance(p, n, x, v, w, f, tq, inv_m, inv_j, xref, drift)

@@ -33,6 +33,7 @@ module pypack_params
     real(dp) :: max_overlap = 0.1_dp     !< bound on delta / min(r_i, r_j) before status_overlap
     real(dp) :: ke_stop = 0.0_dp         !< end the stage when KE per particle < this, J (0: off)
     integer :: ke_stop_from = 0          !< ... tested only from this step on (a layer's fall)
+    integer :: n_held = 0                !< the last n_held particles are held fixed (active zone)
     integer :: integrator = integrator_algorithm2
     integer :: nthreads = 1
     logical :: rotations = .false.

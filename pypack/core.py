@@ -15,7 +15,7 @@ import numpy as np
 
 from . import _core
 from .errors import ParameterError, RSASaturationError, UnstableStepError
-from .physics import hertz_step, time_step
+from .physics import hertz_step, masses, time_step
 from .results import State
 from .scene import Scene
 from .sizes import law_arguments, particle_volume
@@ -198,7 +198,7 @@ def raise_for_status(status: int, scene: Scene, dt: float, steps: int,
 
 
 def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration: float,
-             spins: Any = None, *, threads: int = 1) -> State:
+             spins: Any = None, *, threads: int = 1, held: Any = None) -> State:
     """Run one settling stage (no RSA): the whole time loop runs in the compiled core.
 
     Parameters
@@ -217,10 +217,15 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
         Initial spins; ignored (and returned as None) when rotations are off.
     threads : int
         OpenMP threads for the pair loop (results agree to round-off).
+    held : (N,) array_like of bool, optional
+        Particles held fixed at rest (the active zone, docs/model.md §3): they are
+        contact partners of the moving ones but are not integrated and have no pairs
+        among themselves; their velocities and spins are taken and returned as zero.
 
     Returns
     -------
     State
+        ``info["particle_steps"]`` counts the moving particles only.
     """
     dim = scene.domain.dimension
     r = real_array(radii, "radii").reshape(-1)
@@ -235,6 +240,11 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     rotations = dyn.rotations
     ns = 1 if dim == 2 else 3
     w = _spin_columns(spins, n, dim) if rotations else np.zeros((ns, 0), order="F")
+    hold = np.zeros(n, dtype=bool) if held is None else np.asarray(held)
+    if hold.dtype != bool or hold.shape != (n,):
+        raise ParameterError(f"held must be a boolean array of shape ({n},), got "
+                             f"{hold.dtype} {hold.shape}")
+    n_held = int(np.count_nonzero(hold))
     dt = time_step(scene)
     nsteps = int(round(duration / dt))
     if nsteps > INT32_MAX:
@@ -251,15 +261,25 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     # ke_stop is tested only once a new layer has had time to fall through its slab.
     g = scene.forces.gravity
     fall = np.sqrt(2.0 * scene.layers.thickness / g) if g > 0.0 else 0.0
-    ke_stop_from = int(np.ceil(fall / dt)) if dyn.ke_stop > 0.0 else 0
+    ke_stop = stage_end_energy(r[~hold], scene)
+    ke_stop_from = int(np.ceil(fall / dt)) if ke_stop > 0.0 else 0
     mat, frc = scene.material, scene.forces
     nf = frc.nearfield
     box, period, cylinder_radius = container(scene)
     vfluid = np.zeros(3)
     vfluid[: len(frc.fluid_velocity)] = frc.fluid_velocity
     skin = dyn.skin * float(r.max()) if n else 1.0
-    # Run in cell order, return in the caller's order.
-    order = cell_order(x.T, 2.0 * float(r.max())) if n else np.zeros(0, dtype=np.int64)
+    # Run in cell order, moving particles first, held ones last; return in the caller's order.
+    cell = 2.0 * float(r.max())
+    if n_held == 0:
+        order = cell_order(x.T, cell)
+    else:
+        moving, fixed = np.flatnonzero(~hold), np.flatnonzero(hold)
+        order = np.concatenate([moving[cell_order(x[:, moving].T, cell)],
+                                fixed[cell_order(x[:, fixed].T, cell)]])
+        v[:, fixed] = 0.0
+        if rotations:
+            w[:, fixed] = 0.0
     x, v, w, r = (np.asfortranarray(x[:, order]), np.asfortranarray(v[:, order]),
                   np.asfortranarray(w[:, order]) if rotations else w, r[order])
 
@@ -278,9 +298,9 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
             wall_friction=mat.friction if mat.wall_friction is None else mat.wall_friction,
             gravity=frc.gravity, drag=frc.drag, vfluid=vfluid,
             alpha1=nf.alpha1, beta1=nf.beta1, alpha2=nf.alpha2, beta2=nf.beta2, cutoff=nf.cutoff,
-            dt=dt, skin=skin, max_overlap_bound=dyn.max_overlap, ke_stop=dyn.ke_stop,
+            dt=dt, skin=skin, max_overlap_bound=dyn.max_overlap, ke_stop=ke_stop,
             ke_stop_from=min(ke_stop_from, INT32_MAX),
-            integrator=INTEGRATORS[dyn.integrator], nthreads=threads,
+            integrator=INTEGRATORS[dyn.integrator], n_held=n_held, nthreads=threads,
             nsteps=nsteps, nke=KE_SAMPLES)
     wall = time.perf_counter() - t0
     if interrupts.error is not None:
@@ -301,10 +321,24 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     info = {
         "steps": int(steps), "wall_time_s": wall, "max_overlap": float(max_overlap),
         "kinetic_energy": ke[keep].copy(), "kinetic_energy_steps": ke_step[keep].copy(),
-        "rebuilds": int(rebuilds), "particle_steps": int(steps) * n, "dt": dt,
+        "rebuilds": int(rebuilds), "particle_steps": int(steps) * (n - n_held), "dt": dt,
         "threads": threads,
     }
     return State(np.ascontiguousarray(x.T), np.ascontiguousarray(v.T), spins_out, info)
+
+
+def stage_end_energy(moving_radii: np.ndarray, scene: Scene) -> float:
+    """Kinetic energy per moving particle, J, below which a stage ends (0: never).
+
+    The larger of ``dynamics.ke_stop`` and ``dynamics.settled_energy`` m g d, with m and d
+    the mean mass and diameter of the moving particles (docs/model.md §3).
+    """
+    dyn = scene.dynamics
+    if dyn.settled_energy <= 0.0 or moving_radii.size == 0:
+        return dyn.ke_stop
+    mass = float(np.mean(masses(moving_radii, scene.particles.density)))
+    diameter = 2.0 * float(np.mean(moving_radii))
+    return max(dyn.ke_stop, dyn.settled_energy * mass * scene.forces.gravity * diameter)
 
 
 def neighbour_pairs(positions: Any, radii: Any, cutoff: float = 0.0,

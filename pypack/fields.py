@@ -133,3 +133,12 @@ class Section:
         return out
 
 
+def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``data["a"]["b"] = value`` for the dotted key ``"a.b"``, creating tables."""
+    parts = key.split(".")
+    node = data
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ParameterError(f"{key}: {part} is not a table")
+    node[parts[-1]] = value

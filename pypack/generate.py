@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ._version import __version__
+from .active_zone import stage_split
 from .analysis.contacts import contacts_per_particle
 from .core import rng_state, simulate
 from .domain import max_height, packing_density, surface_height
@@ -48,6 +49,31 @@ def settling_state(positions: np.ndarray, radii: np.ndarray, energy: float,
         * 2.0 * float(np.mean(radii)) * n
     ratio = energy / scale if scale > 0.0 else 0.0
     return ratio, contacts_per_particle(positions, radii, scene.domain)
+
+
+def _settle_stage(positions: np.ndarray, velocities: np.ndarray, spins: np.ndarray | None,
+                  radii: np.ndarray, top: float, scene: Scene, threads: int) -> dict[str, Any]:
+    """One settling stage of the bed, in place, over the active zone (docs/model.md §3);
+    particles outside the moving part of the zone are left at rest. Returns the stage's
+    info."""
+    split = stage_split(positions, radii, top, scene)
+    if split is None:
+        index = slice(None)
+        held = None
+    else:
+        index, held = split
+    out = simulate(positions[index], velocities[index], radii[index], scene,
+                   scene.dynamics.settle_time, spins=None if spins is None else spins[index],
+                   threads=threads, held=held)
+    if split is not None:
+        velocities[:] = 0.0
+        if spins is not None:
+            spins[:] = 0.0
+    positions[index] = out.positions
+    velocities[index] = out.velocities
+    if spins is not None:
+        spins[index] = out.spins
+    return out.info
 
 
 def _progress_bar(enabled: bool, scene: Scene) -> Any:
@@ -148,11 +174,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
             layer = np.concatenate([layer, np.full(new_r.size, k, dtype=np.int64)])
             if spins is not None:
                 spins = np.concatenate([spins, np.zeros((new_r.size,) + spins.shape[1:])])
-            state_out = simulate(positions, velocities, radii, scene, scene.dynamics.settle_time,
-                                 spins=spins, threads=threads)
-            positions, velocities, spins = (state_out.positions, state_out.velocities,
-                                            state_out.spins)
-            info = state_out.info
+            info = _settle_stage(positions, velocities, spins, radii, top, scene, threads)
             steps += info["steps"]
             particle_steps += info["particle_steps"]
             overlap = max(overlap, info["max_overlap"])

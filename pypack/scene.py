@@ -21,7 +21,7 @@ from typing import Any, ClassVar
 import tomli_w
 
 from .errors import ParameterError
-from .fields import Section, spec
+from .fields import Section, set_dotted, spec
 from .files import load_toml as load_toml  # re-exported: the TOML loader of pypack
 from .files import read_toml as read_toml
 from .sizes import size_law
@@ -426,12 +426,30 @@ class Dynamics(Section):
                                    "before the run stops with `UnstableStepError`.")
     ke_stop: float = spec(0.0, 0.0, units="J",
                            doc="End a settling stage early once the kinetic energy per "
-                               "particle is below this (0: off); tested every 100 steps "
-                               "after the layer's fall time √(2 h0 / g).")
+                               "moving particle is below this and every moving particle "
+                               "touches a particle or a wall (0: off); tested every 100 "
+                               "steps after the layer's fall time √(2 h0 / g).")
+    settled_energy: float = spec(0.0, 0.0,
+                                  doc="End a settling stage early once the kinetic energy of "
+                                      "the moving particles is below this fraction of N m g d "
+                                      "(N of them, m their mean mass, d their mean diameter; "
+                                      "0: off); tested like `ke_stop`, which it overrides "
+                                      "where larger.")
+    active_depth: float | str = spec("off", 0.0, lo_open=True, kind=(float, str),
+                                      range_doc='(0, inf) or `"off"`',
+                                      doc="Active zone: in each stage integrate only the "
+                                          "particles whose centres lie less than this many "
+                                          "largest diameters below the bed top before the new "
+                                          "layer; deeper ones are held fixed at rest as "
+                                          'contact partners. `"off"`: the whole bed.')
 
     def _check(self) -> None:
         if isinstance(self.dt, str) and self.dt != "auto":
             raise ParameterError(f"dynamics.dt must be a number > 0 s or \"auto\", got {self.dt!r}")
+        if isinstance(self.active_depth, str) and self.active_depth != "off":
+            raise ParameterError(
+                f"dynamics.active_depth must be a number > 0 (largest diameters) or \"off\", "
+                f"got {self.active_depth!r}")
         if not isinstance(self.dt, str) and self.dt > self.settle_time:
             raise ParameterError(
                 f"dynamics.dt = {self.dt:g} s is longer than dynamics.settle_time = "
@@ -559,16 +577,11 @@ class Scene:
         return tomli_w.dumps(self.to_dict())
 
     def fast(self) -> Scene:
-        """The "fast" settings measured by workflows/accuracy: 0.7 s of settling per layer
-        and, with damping xi >= 0.1 and Algorithm 2, dt = t_c / 3.2 (the paper's eq. 23). On the
-        paper's 2D material phi and the coordination stay within the packs' scatter of the
-        converged values, for about half the cost of the paper's settings."""
-        from .physics import scene_collision_time
+        """The "fast" settings (:func:`pypack.fast.fast_scene`): the cheapest measured
+        settings whose packs stay within their own scatter of the paper's settings."""
+        from .fast import fast_scene
 
-        changes: dict[str, Any] = {"dynamics.settle_time": 0.7}
-        if self.material.damping >= 0.1 and self.dynamics.integrator == "algorithm2":
-            changes["dynamics.dt"] = scene_collision_time(self) / 3.2
-        return self.replace(**changes)
+        return fast_scene(self)
 
     def replace(self, **changes: Any) -> Scene:
         """A modified copy; keys are dotted, e.g. ``replace(**{"dynamics.rotations": False})``."""
@@ -576,14 +589,3 @@ class Scene:
         for key, value in changes.items():
             set_dotted(data, key, value)
         return Scene.from_dict(data)
-
-
-def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set ``data["a"]["b"] = value`` for the dotted key ``"a.b"``, creating tables."""
-    parts = key.split(".")
-    node = data
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-        if not isinstance(node, dict):
-            raise ParameterError(f"{key}: {part} is not a table")
-    node[parts[-1]] = value

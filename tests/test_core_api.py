@@ -56,7 +56,7 @@ def _settle_args(integrator: int) -> dict:
                 damping=0.1, friction=0.0, wall_friction=0.0, gravity=2.0, drag=0.0,
                 vfluid=np.zeros(3), alpha1=0.0, beta1=0.0, alpha2=0.0, beta2=0.0, cutoff=0.0,
                 dt=1e-5, skin=0.002, max_overlap_bound=0.1, ke_stop=0.0, ke_stop_from=0,
-                integrator=integrator, nthreads=1, nsteps=10, nke=2, check_every=0,
+                integrator=integrator, n_held=0, nthreads=1, nsteps=10, nke=2, check_every=0,
                 progress=lambda steps: 0)
 
 
