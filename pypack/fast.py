@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .physics import scene_collision_time
-from .scene import Scene
+
+if TYPE_CHECKING:                     # the Scene method imports this module
+    from .scene import Scene
 
 
 def fast_scene(scene: Scene) -> Scene:
