@@ -10,6 +10,7 @@ with 130.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import tomllib
 import traceback
@@ -119,6 +120,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
     inputs = _study_inputs(args.study)
     study = Study.from_toml(args.study)
+    if args.fast:
+        study = dataclasses.replace(study, fast=True)
     cells = study.cells()
     parts = parts_dir(args.output)
     if parts.exists() and not parts.is_dir():
@@ -239,6 +242,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="OpenMP threads per pack, >= 1 (default 1)")
     st.add_argument("--yes", action="store_true",
                     help="run even if the estimate is above an hour")
+    st.add_argument("--fast", action="store_true",
+                    help="every cell at its Scene.fast() settings (as the study key fast)")
     st.set_defaults(func=_cmd_study)
 
     rp = sub.add_parser("report", help="markdown tables and figures of a study",
@@ -305,10 +310,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt as exc:
             # Ctrl-C before a study has its own handler in place (while it plans), or in
             # any other command: say what to do next.
+            fast = " --fast" if getattr(args, "fast", False) else ""
             where = {"pack": "; nothing was written",
                      "study": "; finished packs are kept, resume with: pypack study "
                               f"{getattr(args, 'study', '')} -o {getattr(args, 'output', '')}"
-                              " --resume"}.get(args.command, "")
+                              f"{fast} --resume"}.get(args.command, "")
             text = str(exc) or f"interrupted{where}"
             return _fail(exc, args.debug, f"pypack: {text}", EXIT_INTERRUPTED)
         except PypackError as exc:

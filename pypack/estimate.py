@@ -11,8 +11,9 @@ paper's reference bounds (docs/model.md §5: 0.9069 for discs in 2D, 0.7405 for 
 3D, rounded to 0.91 and 0.74) over the bulk volume L H_d (L B H_d in 3D); the paper's
 packs reach 0.82-0.87 (2D) and 0.54-0.57 (3D). Each layer holds the particles whose mean
 volume fills the fraction phi0 of its slab (docs/model.md §1), the layer count is what
-reaches the bound, and, since every settling stage settles the whole bed, the
-particle-steps are the sum over the layers of (particles so far) x (steps per stage).
+reaches the bound, and the particle-steps are the sum over the layers of (particles a stage
+integrates) x (steps per stage): every particle so far, or with an active zone those of
+the layers within its depth. Stages that end early are not foreseen.
 """
 
 from __future__ import annotations
@@ -230,8 +231,21 @@ def _work(scene: Scene) -> tuple[int, int, float, int, int]:
                                 - 1e-9))
     n = n_layers * math.ceil(per_layer)
     steps = int(round(scene.dynamics.settle_time / time_step(scene)))
-    particle_steps = steps * math.ceil(per_layer * n_layers * (n_layers + 1) / 2)
+    moving_layers = sum(min(k, _zone_layers(scene)) for k in range(1, n_layers + 1))
+    particle_steps = steps * math.ceil(per_layer * moving_layers)
     return n, n_layers, per_layer, steps, particle_steps
+
+
+def _zone_layers(scene: Scene) -> int:
+    """Layers a stage integrates: all of them, or with ``dynamics.active_depth`` the new one
+    and those whose settled thickness (phi0 h0 / the density bound: the thinnest a layer
+    can become) fits within the depth, plus one the depth cuts through."""
+    depth = scene.dynamics.active_depth
+    if isinstance(depth, str):
+        return 2**62
+    settled = (scene.layers.density * scene.layers.thickness
+               / DENSITY_BOUND[scene.domain.dimension])
+    return 2 + math.ceil(depth * 2.0 * scene.particles.r_max / settled)
 
 
 def estimate(scene: Scene, threads: int = 1, *, measure: bool | None = True) -> Estimate:

@@ -8,6 +8,7 @@ Study TOML (paths relative to the study file)::
     base = "example_5_1.toml"     # the scene every cell starts from
     packs = 10                    # packs per cell
     seed = 2016                   # master seed
+    fast = false                  # true: every cell at its Scene.fast() settings
     [sweep]
     "dynamics.rotations" = [true, false]             # dimension `rotations`
     [sweep.example]                                  # a named sweep: dimension `example`
@@ -112,6 +113,7 @@ class Study:
     sweeps: tuple[Sweep, ...]
     text: str = ""
     source: str = ""       # the study file, when read from one (for messages)
+    fast: bool = False     # every cell at its Scene.fast() settings
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Study:
@@ -123,7 +125,7 @@ class Study:
     @classmethod
     def from_dict(cls, data: dict[str, Any], root: str | os.PathLike[str] = ".",
                   text: str = "") -> Study:
-        allowed = {"base", "packs", "seed", "sweep"}
+        allowed = {"base", "packs", "seed", "sweep", "fast"}
         unknown = sorted(set(data) - allowed)
         if unknown:
             raise ParameterError(f"unknown study key {unknown[0]!r}; allowed: "
@@ -136,6 +138,9 @@ class Study:
         seed = data.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ParameterError(f"study key 'seed' must be an integer >= 0, got {seed!r}")
+        fast = data.get("fast", False)
+        if not isinstance(fast, bool):
+            raise ParameterError(f"study key 'fast' must be true or false, got {fast!r}")
         sweeps = []
         for key, value in data.get("sweep", {}).items():
             if isinstance(value, list):
@@ -163,7 +168,7 @@ class Study:
         if len(set(names)) != len(names) or "pack" in names or "particle" in names:
             raise ParameterError(f"sweep dimension names must be unique and not 'pack' or "
                                  f"'particle': {names}")
-        study = cls(Path(root), data["base"], packs, seed, tuple(sweeps), text)
+        study = cls(Path(root), data["base"], packs, seed, tuple(sweeps), text, fast=fast)
         study.cells()            # validates every cell's scene now, not in a worker
         return study
 
@@ -188,6 +193,8 @@ class Study:
             labels = tuple(s.labels[i] for s, i in zip(self.sweeps, index, strict=True))
             try:
                 scene = Scene.from_dict(data)
+                if self.fast:
+                    scene = scene.fast()
             except ParameterError as exc:
                 where = ", ".join(f"{s.name}={lab!r}" for s, lab in
                                   zip(self.sweeps, labels, strict=True))
@@ -269,6 +276,8 @@ def _resume_command(study: Study, out: str | os.PathLike[str], workers: int,
         cmd += ["--workers", str(workers)]
     if threads != 1:
         cmd += ["--threads", str(threads)]
+    if study.fast:
+        cmd += ["--fast"]
     return shlex.join([*cmd, "--resume"])
 
 

@@ -410,3 +410,20 @@ def test_paper_examples_pass_the_load_check(name: str) -> None:
 def test_no_gravity_no_load() -> None:
     check_load(example_scene("5.1").replace(**{"forces.gravity": 0.0,
                                                "material.young": 1.0}))
+
+
+def test_active_zone_counts_only_the_layers_within_its_depth():
+    """Example 5.3 (r = 0.02 m, phi0 h0 = 0.025 m per layer, at most 0.025 / 0.74 m thick
+    when settled): a depth of 4 diameters (0.16 m) spans ceil(0.16 / 0.0338) = 5 settled
+    layers, so a stage integrates at most 2 + 5 = 7 layers; the sum over the 15 estimated
+    layers is 1 + 2 + ... + 7 + 8 x 7 = 84 layer-stages instead of 120."""
+    scene = example_scene("5.3")
+    full = E.estimate(scene, measure=False)
+    zone = E.estimate(scene.replace(**{"dynamics.active_depth": 4.0}), measure=False)
+    assert full.n_layers == zone.n_layers == 15
+    steps = full.steps_per_stage
+    # particle-steps = steps x ceil(particles per layer x layer-stages): within one particle
+    assert zone.particle_steps == pytest.approx(84 * full.particles_per_layer * steps,
+                                                abs=steps)
+    assert full.particle_steps == pytest.approx(120 * full.particles_per_layer * steps,
+                                                abs=steps)

@@ -162,3 +162,18 @@ def test_failed_pack_keeps_the_others(tmp_path):
         run_study(tmp_path / "study.toml", tmp_path / "out.nc")
     assert len(list((tmp_path / "out.nc.parts").glob("*.nc"))) == 2
     assert not (tmp_path / "out.nc").exists()
+
+
+def test_fast_study_runs_every_cell_at_its_fast_settings(tmp_path):
+    """``fast = true`` (``pypack study --fast``) gives each cell its own Scene.fast(); the
+    seeds stay those of the study, so fast and exact packs pair up by cell and index."""
+    (tmp_path / "base.toml").write_text(BASE)
+    data = {"base": "base.toml", "packs": 3, "seed": 11, "fast": True,
+            "sweep": {"dynamics.rotations": [True, False]}}
+    fast = Study.from_dict(data, tmp_path)
+    exact = Study.from_dict({**data, "fast": False}, tmp_path)
+    for cell, plain in zip(fast.cells(), exact.cells(), strict=True):
+        assert cell.scene == plain.scene.fast() != plain.scene
+        assert fast.pack_seed(cell, 2).spawn_key == exact.pack_seed(plain, 2).spawn_key
+    with pytest.raises(ParameterError, match="'fast' must be true or false"):
+        Study.from_dict({**data, "fast": 1}, tmp_path)
