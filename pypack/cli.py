@@ -114,7 +114,7 @@ def _study_inputs(path: str) -> list[str]:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .estimate import check_cost, describe_cost, estimate
+    from .estimate import CONFIRM_SECONDS, FLOOR_SPEED, check_cost, describe_cost, estimate
     from .io import OutputError, check_output, pack_size_bound
     from .study import Study, parts_dir, run_study, summary
 
@@ -128,7 +128,12 @@ def _cmd_study(args: argparse.Namespace) -> int:
         raise OutputError(f"cannot write {args.output}: its part folder {parts} is a file")
     size = 2 * study.packs * sum(pack_size_bound(c.scene) for c in cells)
     check_output(args.output, inputs=inputs, size=size)
-    ests = [estimate(c.scene, args.threads, measure=None) for c in cells]
+    # The speed is measured (once per dimension, cached) when the whole study's work could
+    # take long, even where each pack alone is small.
+    ests = [estimate(c.scene, args.threads, measure=False) for c in cells]
+    work = study.packs * sum(e.particle_steps for e in ests)
+    if work > CONFIRM_SECONDS * FLOOR_SPEED and not all(e.speed_measured for e in ests):
+        ests = [estimate(c.scene, args.threads, measure=True) for c in cells]
     line = describe_cost(ests, packs=study.packs, workers=args.workers)
     print(line if line.startswith("estimate") else f"estimate: {line}", flush=True)
     check_cost(ests, packs=study.packs, workers=args.workers, yes=args.yes)
