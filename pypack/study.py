@@ -8,7 +8,8 @@ Study TOML (paths relative to the study file)::
     base = "example_5_1.toml"     # the scene every cell starts from
     packs = 10                    # packs per cell
     seed = 2016                   # master seed
-    fast = false                  # true: every cell at its Scene.fast() settings
+    fast = false                  # true: every cell at its Scene.fast() settings,
+                                  # except for the keys its sweeps set
     [sweep]
     "dynamics.rotations" = [true, false]             # dimension `rotations`
     [sweep.example]                                  # a named sweep: dimension `example`
@@ -193,8 +194,8 @@ class Study:
             labels = tuple(s.labels[i] for s, i in zip(self.sweeps, index, strict=True))
             try:
                 scene = Scene.from_dict(data)
-                if self.fast:
-                    scene = scene.fast()
+                if self.fast:                  # the sweep's own keys win over fast()'s
+                    scene = scene.fast().replace(**changes)
             except ParameterError as exc:
                 where = ", ".join(f"{s.name}={lab!r}" for s, lab in
                                   zip(self.sweeps, labels, strict=True))

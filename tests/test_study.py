@@ -177,3 +177,13 @@ def test_fast_study_runs_every_cell_at_its_fast_settings(tmp_path):
         assert fast.pack_seed(cell, 2).spawn_key == exact.pack_seed(plain, 2).spawn_key
     with pytest.raises(ParameterError, match="'fast' must be true or false"):
         Study.from_dict({**data, "fast": 1}, tmp_path)
+
+
+def test_a_fast_study_keeps_the_keys_its_sweep_sets(tmp_path):
+    (tmp_path / "base.toml").write_text(BASE)
+    data = {"base": "base.toml", "fast": True,
+            "sweep": {"dynamics.settle_time": [0.05, 0.1]}}
+    cells = Study.from_dict(data, tmp_path).cells()
+    assert [c.scene.dynamics.settle_time for c in cells] == [0.05, 0.1]
+    base = pypack.Scene.from_toml(tmp_path / "base.toml")
+    assert cells[0].scene.dynamics.dt == base.fast().dynamics.dt
