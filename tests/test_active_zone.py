@@ -155,3 +155,33 @@ def test_a_settled_stage_ends_early():
     assert early.info["steps"] < 20000 and early.info["steps"] % 100 == 0
     assert early.info["kinetic_energy"][-1] < 1e-3 * 3 * mass * G * 2 * r
     np.testing.assert_allclose(early.positions[:, 2], r, rtol=1e-3)  # on the floor
+
+
+def _zone_scenes() -> dict[int, pypack.Scene]:
+    """A 2D bed of 9 layers (207 discs) and a 3D bed of 5 layers (355 spheres)."""
+    return {2: small_scene(2, **{"domain.height": 0.25}),
+            3: small_scene(3, **{"domain.height": 0.2, "domain.length": 0.2,
+                                 "domain.width": 0.2, "particles.radius": 0.015,
+                                 "layers.thickness": 0.1})}
+
+
+#: Bound on the mean phi change of 3 packs (seeds 0-2) from an active zone of 4 largest
+#: diameters on _zone_scenes(), against the whole bed on the same seeds: the measured mean
+#: shift plus 3 standard errors of a 3-pack mean. Measured over seeds 0-9 (10 packs each):
+#: 2D mean -0.004, sd 0.013 per pack (the chaos of a 207-disc pack); 3D mean -0.003, sd
+#: 0.0025. On the paper's examples the zone lowers phi more (README, "Only what moves").
+ZONE_PHI_BOUND = {2: 0.004 + 3 * 0.013 / math.sqrt(3), 3: 0.003 + 3 * 0.0025 / math.sqrt(3)}
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_active_zone_changes_phi_within_its_measured_error(dim):
+    scene = _zone_scenes()[dim]
+    zone = scene.replace(**{"dynamics.active_depth": 4.0})
+    diffs, work = [], []
+    for seed in range(3):
+        full, part = pypack.generate(scene, seed=seed), pypack.generate(zone, seed=seed)
+        assert part.info["n_particles"] == full.info["n_particles"]
+        diffs.append(part.phi - full.phi)
+        work.append(part.info["particle_steps"] / full.info["particle_steps"])
+    assert abs(np.mean(diffs)) < ZONE_PHI_BOUND[dim]
+    assert max(work) < 0.9                      # the zone did leave particles out
