@@ -222,8 +222,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override dynamics.rotations of the scene")
     p.add_argument("--stop", choices=("surface", "max"), help="override layers.stop")
     p.add_argument("--fast", action="store_true",
-                   help="0.7 s settling per layer and dt = t_c/3.2 (about half the cost; "
-                        "see README, accuracy)")
+                   help="Scene.fast(): 0.5 s settling per layer, skin 0.4 r_max, "
+                        "dt = t_c/3.2 (README, \"Only what moves\")")
     p.add_argument("--threads", type=positive, default=1,
                    help="OpenMP threads, >= 1 (default 1)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
