@@ -69,9 +69,10 @@ class Task:
 @dataclass
 class Stop:
     """The stop request of a run: set by :func:`interrupts` on the first Ctrl-C. With
-    ``raise_second`` the second raises KeyboardInterrupt in the signal handler; without,
-    the executor raises it at its next look (for Dask, whose client must not be
-    interrupted inside its own calls)."""
+    ``raise_second`` the second raises KeyboardInterrupt in the signal handler (a pack
+    running in this process); without, the executor raises it at its next look (the
+    local pool, which must not be interrupted while it spawns a worker, and Dask, whose
+    client must not be interrupted inside its own calls)."""
 
     raise_second: bool = True
     requested: bool = False
@@ -299,6 +300,12 @@ def run_pool(tasks: list[Task], workers: int, retries: int, stop: Stop, deliver:
 
     try:
         while True:
+            # A second Ctrl-C ends the study here, between steps of this loop, not inside
+            # whatever the signal lands in: raised while a worker is being spawned, it
+            # would leave a child that waits for its start data and a parent that waits
+            # for the child at exit.
+            if stop.presses > 1:
+                raise KeyboardInterrupt
             if stop.requested and not stop.told:
                 stop.told = True
                 queue.clear()

@@ -367,7 +367,7 @@ def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str]
                 f"{how}: {len(done)} of {len(tasks)} packs are finished and kept in {folder}; "
                 f"resume with: {_resume_command(study, out, workers, scheduler, threads)}")
 
-        stop = Stop(raise_second=scheduler is None)
+        stop = Stop(raise_second=scheduler is None and workers <= 1)
         bar = _progress(len(tasks), len(done))
         try:
             with interrupts(stop):
