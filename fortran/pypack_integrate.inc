@@ -25,6 +25,7 @@
 
     real(dp), allocatable :: f(:, :), tq(:, :), mass(:), inv_m(:), inv_j(:), inv_r(:), xref(:, :)
     real(dp), allocatable :: pair_k(:), pair_d(:)   ! per listed pair: Hertz stiffness, damping
+    integer, allocatable :: walls(:)                ! moving particles that can reach a wall
     type(cell_grid) :: grid
     type(neighbour_list) :: nl
     type(thread_forces) :: work
@@ -62,8 +63,8 @@
     isample = 1
     next_sample = sample_step(1)
     do step = 1, nsteps
-      call compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, &
-                          step_overlap, work)
+      call compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, walls, f, &
+                          tq, step_overlap, work)
       max_overlap = max(max_overlap, step_overlap)
       if (step_overlap > p%max_overlap) then
         status = status_overlap
@@ -132,6 +133,7 @@
       if (stat /= status_ok) return
       call neighbour_list_build(nl, grid, x, r, p%cutoff, p%skin, rows=nm)
       call pair_coefficients(p, n, r, mass, nl, pair_k, pair_d)
+      call near_walls(p, n, nm, x, r, walls)
       xref = x
       nrebuilds = nrebuilds + 1
     end subroutine rebuild
@@ -142,13 +144,14 @@
   !> largest delta / min(r_i, r_j) of this step. work holds the per-thread buffers of the
   !> parallel loop (allocated here on first use; untouched with one thread). Only the
   !> moving particles 1..nm get forces; entries nm+1..n of f and tq are scratch.
-  subroutine compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, f, tq, &
-                            step_overlap, work)
+  subroutine compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, walls, &
+                            f, tq, step_overlap, work)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n, nm
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
     type(neighbour_list), intent(in) :: nl
     real(dp), intent(in) :: pair_k(:), pair_d(:)
+    integer, intent(in) :: walls(:)
     real(dp), intent(inout) :: f(:, :), tq(:, :)
     real(dp), intent(out) :: step_overlap
     type(thread_forces), intent(inout) :: work
@@ -213,7 +216,7 @@
       end do
     end if
 
-    call wall_contacts(p, n, nm, x, v, w, r, mass, inv_r, f, tq, step_overlap)
+    call wall_contacts(p, n, walls, x, v, w, r, mass, inv_r, f, tq, step_overlap)
   end subroutine compute_forces
 
   !> Whether every moving particle 1..nm touches a particle (moving or held) or a wall.
@@ -254,6 +257,42 @@
     all_touch = all(touch(1:nm))
   end function all_touching
 
+  !> The moving particles 1..nm within r + skin of the floor or a lateral wall, in index
+  !> order: between list builds no particle moves more than skin / 2 (the rebuild rule),
+  !> so no other can touch a wall before the next build. Walls cost O(those), not O(n).
+  subroutine near_walls(p, n, nm, x, r, walls)
+    type(settle_params), intent(in) :: p
+    integer, intent(in) :: n, nm
+    real(dp), intent(in) :: x(nd, n), r(n)
+    integer, allocatable, intent(inout) :: walls(:)
+    integer, allocatable :: found(:)
+    integer :: i, axis, count
+    real(dp) :: reach
+    logical :: near
+
+    allocate(found(nm))
+    count = 0
+    do i = 1, nm
+      reach = r(i) + p%skin
+      near = x(nd, i) < reach
+      if (p%cylinder) then
+        near = near .or. sqrt(sum(x(1:nd - 1, i)**2)) > p%cylinder_radius - reach
+      else
+        do axis = 1, nd - 1
+          if (p%period(axis) > 0.0_dp) cycle
+          near = near .or. x(axis, i) < reach .or. x(axis, i) > p%box(axis) - reach
+        end do
+      end if
+      if (near) then
+        count = count + 1
+        found(count) = i
+      end if
+    end do
+    if (allocated(walls)) deallocate(walls)
+    allocate(walls(count))
+    walls = found(1:count)
+  end subroutine near_walls
+
   !> Wrap the periodic coordinates into [0, period).
   subroutine wrap_positions(p, n, x)
     type(settle_params), intent(in) :: p
@@ -269,14 +308,15 @@
   !> x_k = box(k) on each lateral axis that is not periodic, or (cylinder) the curved
   !> wall at distance R from the vertical axis through x = y = 0. Same law as a pair
   !> with r* = r_i, m* = m_i and the wall's E* (docs/model.md, section 2).
-  subroutine wall_contacts(p, n, nm, x, v, w, r, mass, inv_r, f, tq, step_overlap)
+  subroutine wall_contacts(p, n, walls, x, v, w, r, mass, inv_r, f, tq, step_overlap)
     type(settle_params), intent(in) :: p
-    integer, intent(in) :: n, nm
+    integer, intent(in) :: n, walls(:)
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
     real(dp), intent(inout) :: f(:, :), tq(:, :), step_overlap
-    integer :: i, axis
+    integer :: i, k, axis
     real(dp) :: normal(nd), rho
-    do i = 1, nm                                                ! held particles: no walls
+    do k = 1, size(walls)             ! the moving particles near a wall, in index order
+      i = walls(k)
       if (x(nd, i) < r(i)) call wall_contact(i, unit_normal(nd, -1.0_dp), r(i) - x(nd, i))
       if (p%cylinder) then
         rho = sqrt(sum(x(1:nd - 1, i)**2))
