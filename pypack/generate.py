@@ -52,7 +52,8 @@ def settling_state(positions: np.ndarray, radii: np.ndarray, energy: float,
 
 
 def _settle_stage(positions: np.ndarray, velocities: np.ndarray, spins: np.ndarray | None,
-                  radii: np.ndarray, top: float, scene: Scene, threads: int) -> dict[str, Any]:
+                  radii: np.ndarray, top: float, scene: Scene, threads: int,
+                  duration: float) -> dict[str, Any]:
     """One settling stage of the bed, in place, over the active zone (docs/model.md §3);
     particles outside the moving part of the zone are left at rest. Returns the stage's
     info."""
@@ -63,7 +64,7 @@ def _settle_stage(positions: np.ndarray, velocities: np.ndarray, spins: np.ndarr
     else:
         index, held = split
     out = simulate(positions[index], velocities[index], radii[index], scene,
-                   scene.dynamics.settle_time, spins=None if spins is None else spins[index],
+                   duration, spins=None if spins is None else spins[index],
                    threads=threads, held=held)
     if split is not None:
         velocities[:] = 0.0
@@ -91,7 +92,8 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
 
     Layers are added by RSA in the slab [top, top + h0], where top = max(z + r), and the
     whole bed is settled by gravity for ``dynamics.settle_time``, until the bed height by
-    ``layers.stop`` reaches ``domain.height``.
+    ``layers.stop`` reaches ``domain.height``; the layer that completes the bed settles
+    for ``dynamics.final_settle_time`` where that is longer.
 
     Parameters
     ----------
@@ -137,6 +139,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     dt = time_step(scene)
     check_load(scene)
     check_step(scene, dt)
+    extra = max(0.0, scene.dynamics.final_settle_time - scene.dynamics.settle_time)
     if scene.dynamics.settle_time < dt:
         raise ParameterError(
             f"dynamics.settle_time = {scene.dynamics.settle_time:g} s is shorter than the "
@@ -174,13 +177,23 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
             layer = np.concatenate([layer, np.full(new_r.size, k, dtype=np.int64)])
             if spins is not None:
                 spins = np.concatenate([spins, np.zeros((new_r.size,) + spins.shape[1:])])
-            info = _settle_stage(positions, velocities, spins, radii, top, scene, threads)
+            info = _settle_stage(positions, velocities, spins, radii, top, scene, threads,
+                                 scene.dynamics.settle_time)
+            height = bed_height(positions, radii, scene)
+            if height >= hd and extra > 0.0:
+                # The layer that completes the bed settles for final_settle_time in all
+                # (docs/model.md §3); a bed that sinks below H_d meanwhile goes on.
+                more = _settle_stage(positions, velocities, spins, radii, top, scene,
+                                     threads, extra)
+                info = {**more, "steps": info["steps"] + more["steps"],
+                        "particle_steps": info["particle_steps"] + more["particle_steps"],
+                        "max_overlap": max(info["max_overlap"], more["max_overlap"])}
+                height = bed_height(positions, radii, scene)
             steps += info["steps"]
             particle_steps += info["particle_steps"]
             overlap = max(overlap, info["max_overlap"])
             energy = float(info["kinetic_energy"][-1]) if info["kinetic_energy"].size else 0.0
             top = max_height(positions, radii)
-            height = bed_height(positions, radii, scene)
             for key, value in (("added", new_r.size), ("height", height), ("height_max", top),
                                ("kinetic_energy", energy),
                                ("wall_time", time.perf_counter() - t_layer),

@@ -411,6 +411,10 @@ class Dynamics(Section):
                                 "shorter.")
     settle_time: float = spec(1.0, 0.0, lo_open=True, units="s",
                                doc="Simulated settling time after each new layer.")
+    final_settle_time: float = spec(0.0, 0.0, units="s",
+                                     doc="Settling time of the layer that completes the bed, "
+                                         "where longer than `settle_time` (0: "
+                                         "`settle_time`).")
     theta: float = spec(0.0, 0.0, 1.0, range_doc="0 (θ > 0 is refused)",
                          doc="θ of the trapezoidal rule (eqs. 17–21); only θ = 0, the "
                              "explicit scheme, is implemented.")

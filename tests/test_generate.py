@@ -173,3 +173,24 @@ def test_unsettled_pack_warns():
     with pytest.warns(pypack.UnsettledPackWarning, match="not settled"):
         pack = pypack.generate(s, seed=1)
     assert not pack.info["settled"]
+
+
+def test_the_layer_that_completes_the_bed_settles_for_final_settle_time():
+    """With final_settle_time = 0.5 s and settle_time = 0.2 s, a stage has 0.2 s of steps,
+    or 0.5 s when the bed reached H_d after its first 0.2 s: always the last one, and an
+    earlier one only if the bed then sank below H_d again. With the default (0) every
+    stage has 0.2 s. The packs are the same up to the first extended stage, bit for bit."""
+    base = small_scene(2, **{"dynamics.settle_time": 0.2, "dynamics.dt": 1e-4})
+    hd = base.domain.height
+    plain = pypack.generate(base, seed=4)
+    longer = pypack.generate(base.replace(**{"dynamics.final_settle_time": 0.5}), seed=4)
+    assert list(plain.layers["steps"]) == [2000] * plain.info["n_layers"]
+    steps = list(longer.layers["steps"])
+    assert set(steps) <= {2000, 5000} and steps[-1] == 5000
+    assert longer.info["height"] >= hd
+    for k, n in enumerate(steps[:-1]):
+        if n == 5000:
+            assert longer.layers["height"][k] < hd
+    first = steps.index(5000)
+    np.testing.assert_array_equal(plain.layers["height"][:first],
+                                  longer.layers["height"][:first])

@@ -75,13 +75,15 @@ def test_paper_scenes_load():
 
 
 def test_fast_settings():
-    """Scene.fast(): 0.5 s per layer, skin 0.4 r_max, dt = t_c / 3.2 with xi >= 0.1
-    (Algorithm 2); no active zone and no early end (README, "Only what moves")."""
+    """Scene.fast(): 0.5 s per layer (1 s for the last), skin 0.4 r_max, dt = t_c / 3.2
+    with xi >= 0.1 (Algorithm 2); no active zone and no early end (README, "Only what
+    moves")."""
     from pypack.physics import scene_collision_time
     scene = pypack.Scene.from_toml(
         __import__("pathlib").Path(__file__).parents[1] / "workflows/paper/example_5_1.toml")
     fast = scene.fast()
     assert fast.dynamics.settle_time == 0.5 and fast.dynamics.skin == 0.4
+    assert fast.dynamics.final_settle_time == 1.0
     assert fast.dynamics.active_depth == "off" and fast.dynamics.settled_energy == 0.0
     assert fast.dynamics.dt == pytest.approx(scene_collision_time(scene) / 3.2, rel=1e-12)
     undamped = scene.replace(**{"material.damping": 0.0}).fast()
