@@ -195,13 +195,15 @@
                       work%f(:, :, t), work%tq(:, :, t), work%overlap(t))
       end do
       !$omp end parallel
-      ! The combine is serial: a few adds per particle, cheaper than a second barrier.
+      ! The combine is split by particle, each summing its threads' parts in thread order.
+      !$omp parallel do num_threads(p%nthreads) private(t)
       do j = 1, nm
         do t = 1, size(work%f, 3)
           f(:, j) = f(:, j) + work%f(:, j, t)
         end do
       end do
       if (p%rotations) then
+        !$omp parallel do num_threads(p%nthreads) private(t)
         do j = 1, nm
           do t = 1, size(work%tq, 3)
             tq(:, j) = tq(:, j) + work%tq(:, j, t)
@@ -537,7 +539,12 @@
     dt = p%dt
     drift = 0.0_dp
     total = 0.0_dp
+    ! With several threads the particles are split among them: each particle's update is
+    ! the same arithmetic as in the serial loop, so the state is bit-identical; the max
+    ! is exact in any order, and the sum only tests for NaN.
     if (p%integrator == integrator_algorithm2) then
+      !$omp parallel do if(p%nthreads > 1) num_threads(p%nthreads) private(d2) &
+      !$omp reduction(max: drift) reduction(+: total)
       do i = 1, n
         v(:, i) = v(:, i) + (dt * inv_m(i)) * f(:, i)
         x(:, i) = x(:, i) + dt * v(:, i)
@@ -546,6 +553,8 @@
         total = total + d2
       end do
     else
+      !$omp parallel do if(p%nthreads > 1) num_threads(p%nthreads) private(d2) &
+      !$omp reduction(max: drift) reduction(+: total)
       do i = 1, n
         x(:, i) = x(:, i) + dt * v(:, i)
         v(:, i) = v(:, i) + (dt * inv_m(i)) * f(:, i)
@@ -555,6 +564,7 @@
       end do
     end if
     if (p%rotations) then
+      !$omp parallel do if(p%nthreads > 1) num_threads(p%nthreads)
       do i = 1, n
         w(:, i) = w(:, i) + (dt * inv_j(i)) * tq(:, i)
       end do
