@@ -41,6 +41,9 @@ Deliver = Callable[["Task", xr.Dataset], None]
 Log = Callable[[str], None]
 #: How often (s) the parent looks at the stop request and a worker at its parent.
 POLL = 0.2
+#: Times a Dask task that ends lost or cancelled (not finished, not failed) is submitted
+#: again before it counts as failed.
+DASK_RESUBMITS = 2
 #: How long a Dask client tries to reach its scheduler.
 CONNECT_TIMEOUT = "30s"
 
@@ -399,6 +402,7 @@ def run_dask(tasks: list[Task], scheduler: Any, stop: Stop, deliver: Deliver,
     out = Outcome()
     name = f"pypack-stop-{uuid.uuid4().hex}"
     futures: dict[Any, Task] = {}
+    resubmits: dict[str, int] = {}
     try:
         event = Event(name, client=client)
         for t in tasks:
@@ -430,6 +434,20 @@ def run_dask(tasks: list[Task], scheduler: Any, stop: Stop, deliver: Deliver,
                                       f"{type(exc).__name__}: {exc} (is pypack "
                                       f"{__version__} installed there?)") from exc
                 if fut.status != "finished":
+                    # Lost or cancelled by the cluster (e.g. its worker was killed while
+                    # the result moved): submit it again, then count it failed; never drop
+                    # it silently (the study would end with the pack missing).
+                    again = resubmits[task.name] = resubmits.get(task.name, 0) + 1
+                    if again <= DASK_RESUBMITS:
+                        log(f"pack {task.name}: its Dask task ended {fut.status}; "
+                            f"submitting it again ({again} of {DASK_RESUBMITS})")
+                        new = client.submit(dask_task, task, name, pure=False,
+                                            key=f"pypack-{task.name}-{uuid.uuid4().hex}")
+                        futures[new] = task
+                        pending.add(new)
+                    else:
+                        out.failures.append(f"{task.name}: its Dask task ended "
+                                            f"{fut.status} {again} times")
                     continue
                 kind, payload = fut.result()
                 if kind == "done" and (v := _pack_version(payload)) != __version__:
