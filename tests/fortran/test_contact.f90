@@ -48,7 +48,8 @@ program test_contact
   call grid_build(grid, x, 0.021_dp, status)
   call neighbour_list_build(nl, grid, x, r, 0.0_dp, p%skin)
   call pair_coefficients(p, 2, r, mass, nl, pair_k, pair_d)
-  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl, work)
+  call compute_forces(p, 2, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, [1, 2], f, tq, &
+                      ovl, work)
   ! hand: (4/3) E* sqrt(0.005) (1e-4)^1.5 = 5.02831 N; d* = 2.51372 N s/m; F = 5.02831 + 0.5 d*
   call expect('pair normal force on i', f(1, 1), -6.285172760810359_dp, 1.0e-12_dp)
   call expect('pair force on j (third law)', f(1, 2), 6.285172760810359_dp, 1.0e-12_dp)
@@ -60,7 +61,8 @@ program test_contact
   ! moments r (n x F_t) = 0.01 * 1.00566 N m about +z on both spheres.
   v = 0.0_dp
   v(2, 2) = 0.1_dp
-  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl, work)
+  call compute_forces(p, 2, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, [1, 2], f, tq, &
+                      ovl, work)
   call expect('pair friction on i', f(2, 1), 0.2_dp * 5.028314888437672_dp, 1.0e-12_dp)
   call expect('pair friction on j', f(2, 2), -0.2_dp * 5.028314888437672_dp, 1.0e-12_dp)
   call expect('pair friction moment on i', tq(3, 1), 0.01_dp * 0.2_dp * 5.028314888437672_dp, &
@@ -70,7 +72,8 @@ program test_contact
   ! Spin w_z = 10 rad/s on i moves its contact point at w r = 0.1 m/s along +y, with j:
   ! no sliding, no friction (contact-point velocities, paper eq. 14 corrected).
   w(3, 1) = 10.0_dp
-  call compute_forces(p, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, f, tq, ovl, work)
+  call compute_forces(p, 2, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, [1, 2], f, tq, &
+                      ovl, work)
   call expect('rolling contact: no friction', abs(f(2, 1)), 0.0_dp, 0.0_dp)
   w = 0.0_dp
 
@@ -83,7 +86,8 @@ program test_contact
   call grid_build(grid, xw, 0.021_dp, status)
   call neighbour_list_build(nl, grid, xw, rw, 0.0_dp, p%skin)
   call pair_coefficients(p, 1, rw, mw, nl, pair_k, pair_d)
-  call compute_forces(p, 1, xw, vw, ww, rw, mw, 1.0_dp / rw, nl, pair_k, pair_d, fw, tw, ovl, work)
+  call compute_forces(p, 1, 1, xw, vw, ww, rw, mw, 1.0_dp / rw, nl, pair_k, pair_d, [1], fw, tw, &
+                      ovl, work)
   ! hand: (4/3) E* sqrt(0.01) (2e-5)^1.5 = 0.636037 N; d* = 2.82713 N s/m; F = 0.636037 + 0.3 d*
   call expect('wall normal force', fw(3, 1), 1.4841768594311155_dp, 1.0e-12_dp)
   call expect('wall friction -mu F_n', fw(1, 1), -0.2_dp * 1.4841768594311155_dp, 1.0e-12_dp)
@@ -129,7 +133,7 @@ contains
     type(thread_forces) :: wk
     real(dp), allocatable :: pk(:), pd(:)
     real(dp) :: ms(size(rs))
-    integer :: n, stat
+    integer :: n, stat, k
     n = size(rs)
     ms = q%density * 4.0_dp / 3.0_dp * pi * rs**3
     call grid_build(g, xs, 2.0_dp * maxval(rs) + q%skin, stat, q%period)
@@ -143,7 +147,8 @@ contains
     end if
     call neighbour_list_build(l, g, xs, rs, 0.0_dp, q%skin)
     call pair_coefficients(q, n, rs, ms, l, pk, pd)
-    call compute_forces(q, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pk, pd, fs, ts, overlap, wk)
+    call compute_forces(q, n, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pk, pd, [(k, k = 1, n)], fs, &
+                        ts, overlap, wk)
   end subroutine forces_3d
 
   !> The same for a 2D scene (one spin component).
@@ -156,7 +161,7 @@ contains
     type(thread_forces) :: wk
     real(dp), allocatable :: pk(:), pd(:)
     real(dp) :: ms(size(rs))
-    integer :: n, stat
+    integer :: n, stat, k
     n = size(rs)
     ms = q%density * 4.0_dp / 3.0_dp * pi * rs**3
     call grid_build(g, xs, 2.0_dp * maxval(rs) + q%skin, stat, q%period)
@@ -170,7 +175,8 @@ contains
     end if
     call neighbour_list_build(l, g, xs, rs, 0.0_dp, q%skin)
     call pair_coefficients_2d(q, n, rs, ms, l, pk, pd)
-    call compute_forces_2d(q, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pk, pd, fs, ts, overlap, wk)
+    call compute_forces_2d(q, n, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pk, pd, [(k, k = 1, n)], &
+                           fs, ts, overlap, wk)
   end subroutine forces_2d
 
   !> Two spheres (r = 0.01 m) across the seam of a periodic x (L = 0.1 m): x = 0.005 and
