@@ -233,6 +233,10 @@ def _work(scene: Scene) -> tuple[int, int, float, int, int]:
     steps = int(round(scene.dynamics.settle_time / time_step(scene)))
     moving_layers = sum(min(k, _zone_layers(scene)) for k in range(1, n_layers + 1))
     particle_steps = steps * math.ceil(per_layer * moving_layers)
+    # The last layer's longer stage (dynamics.final_settle_time), once, over the zone.
+    extra = max(0.0, scene.dynamics.final_settle_time - scene.dynamics.settle_time)
+    particle_steps += int(round(extra / time_step(scene))) * math.ceil(
+        per_layer * min(n_layers, _zone_layers(scene)))
     return n, n_layers, per_layer, steps, particle_steps
 
 

@@ -90,7 +90,7 @@ def test_counts_of_example_5_1_by_hand(speed: float) -> None:
 def test_counts_of_example_5_3_fast_by_hand(speed: float) -> None:
     """5.3: 0.25 x 1 m^2 x 0.1 m / ((4/3) pi 0.02^3) = 746.0 spheres per layer (747);
     0.74 x 0.5 / 0.025 = 14.8, so 15 layers, 11 205 spheres. fast(): dt = t_c / 3.2,
-    0.5 s per stage."""
+    0.5 s per stage, 1 s for the last."""
     s = example_scene("5.3").fast()
     est = E.estimate(s)
     per = 0.025 / (4.0 / 3.0 * math.pi * 0.02**3)
@@ -98,7 +98,9 @@ def test_counts_of_example_5_3_fast_by_hand(speed: float) -> None:
     assert (est.n_layers, est.n_particles) == (15, 15 * 747)
     steps = round(0.5 / s.dynamics.dt)
     assert est.steps_per_stage == steps
-    assert est.particle_steps == steps * math.ceil(per * 120)
+    # ... and the last layer's stage runs another 0.5 s (final_settle_time = 1 s) over
+    # all 15 layers
+    assert est.particle_steps == steps * math.ceil(per * 120) + steps * math.ceil(per * 15)
     assert est.dimension == 3 and est.density_bound == 0.74
 
 
