@@ -22,7 +22,7 @@ import numpy as np
 from ._version import __version__
 from .errors import ParameterError
 from .files import cause, discard
-from .io import OutputError, make_folder
+from .io import OutputError, commit, make_folder, temp_file
 
 __all__ = ["FORMATS", "SUFFIXES", "export", "to_csv", "to_lammps", "to_vtk",
            "write_lammps_data"]
@@ -50,13 +50,15 @@ def _write_text(path: PathLike, text: str) -> Path:
     if out.is_dir():
         raise OutputError(f"cannot write {out}: it is a folder; give the name of a file")
     make_folder(out)
-    part = out.with_name(out.name + ".part")
+    part: Path | None = None
     try:
+        part = temp_file(out)          # this writer's own: two exports never mix
         with open(part, "w", encoding="utf-8", newline="\n") as f:
             f.write(text)
-        os.replace(part, out)
+        commit(part, out)
     except BaseException as exc:
-        discard(part)
+        if part is not None:
+            discard(part)
         if isinstance(exc, OSError):
             raise OutputError(f"cannot write {out}: {cause(exc)}") from exc
         raise

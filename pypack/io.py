@@ -17,21 +17,26 @@ same.
 
 Reading and writing safely: :func:`open_pypack_dataset` opens a pack or study file and
 refuses, naming the file, one that pypack did not write or of the other kind;
-:func:`write_dataset` writes through a part file with Fletcher-32 checksums on every
-array, :func:`verify_dataset` reads every variable back to detect damage, and
-:func:`check_output` checks before a long computation that its output can be written.
+:func:`write_dataset` writes through a temporary file of its own, renamed into place
+(a reader sees the old file or the new one, concurrent writers do not disturb each
+other), with Fletcher-32 checksums on every array, :func:`verify_dataset` reads every
+variable back to detect damage, and :func:`check_output` checks before a long
+computation that its output can be written. The lock that keeps a second pypack run
+out of an output is :class:`pypack.locks.OutputLock`.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import errno
+import glob
 import json
 import math
 import os
+import secrets
 import shutil
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -368,9 +373,74 @@ def make_folder(target: Path) -> None:
                           f"{cause(exc)}") from None
 
 
-def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str], checksum: bool = True) -> None:
-    """Write ``ds`` durably: to ``path.part``, fsync, then rename into place, so a
-    reader never sees a half-written file and an interrupted write loses nothing old.
+#: Suffix of the temporary file a write goes through (see :func:`temp_file`).
+TMP_SUFFIX = ".part"
+
+
+def temp_pattern(path: str | os.PathLike[str], suffix: str = TMP_SUFFIX) -> str:
+    """The glob pattern, in the folder of ``path``, of the temporary files of writes to
+    ``path`` (:func:`temp_file`); a temporary file left behind is one a killed writer
+    was filling."""
+    return f".{glob.escape(_short_name(Path(path).name))}.*{glob.escape(suffix)}"
+
+
+def _short_name(name: str, limit: int = 120) -> str:
+    """``name`` cut to ``limit`` bytes, so that a temporary name stays a valid file name."""
+    raw = os.fsencode(name)
+    return name if len(raw) <= limit else os.fsdecode(raw[:limit])
+
+
+def temp_file(path: str | os.PathLike[str], suffix: str = TMP_SUFFIX) -> Path:
+    """Create a new, empty temporary file for a write to ``path``, in its folder (so that
+    it can be renamed onto ``path``): ``.NAME.PID.RANDOM`` + ``suffix``, created
+    exclusively, so that every writer has its own. Its mode is that of a new file
+    (``0o666`` less the umask). The caller renames it into place or removes it."""
+    target = Path(path)
+    prefix = f".{_short_name(target.name)}.{os.getpid()}."
+    while True:
+        candidate = target.with_name(prefix + secrets.token_hex(6) + suffix)
+        try:
+            fd = os.open(candidate, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        return candidate
+
+
+def fsync_folder(folder: str | os.PathLike[str]) -> None:
+    """fsync a folder, so that a rename in it survives a crash; a file system that cannot
+    fsync a folder (EINVAL, ENOTSUP) is left as it is."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError as exc:
+        if exc.errno not in (errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EBADF):
+            raise
+    finally:
+        os.close(fd)
+
+
+def commit(tmp: str | os.PathLike[str], path: str | os.PathLike[str]) -> None:
+    """fsync the finished temporary file ``tmp``, rename it onto ``path`` (atomic: a
+    reader opens the old file or the new one) and fsync the folder."""
+    with open(tmp, "rb") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    fsync_folder(Path(path).parent)
+
+
+def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str], checksum: bool = True,
+                  finish: Callable[[Path], None] | None = None,
+                  suffix: str = TMP_SUFFIX) -> None:
+    """Write ``ds`` durably and atomically: to a temporary file of this call alone in the
+    folder of ``path`` (:func:`temp_file`), fsync, rename onto ``path``, fsync the folder.
+    A reader sees the old file or the new one, never a part of one; writers of the same
+    path at the same time do not disturb each other (the last rename wins); an
+    interrupted or failed write leaves the old file as it was and removes its temporary
+    file (a killed one leaves it behind, matching :func:`temp_pattern`).
 
     Parameters
     ----------
@@ -378,26 +448,31 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike[str], checksum: bool =
     path : the netCDF file to write (its folder is created)
     checksum : store every array variable with a Fletcher-32 checksum (netCDF4
         ``fletcher32``), so that damage is detected on read (:func:`verify_dataset`)
+    finish : called with the temporary file once the dataset is written to it, before it
+        is renamed into place (e.g. to add an attribute computed from the stored data)
+    suffix : suffix of the temporary file
 
     Raises
     ------
     OutputError
         Naming the file and the cause (no space left on device, permission denied,
-        read-only file system, ...); the part file is removed.
+        read-only file system, ...); the temporary file is removed.
     """
     target = Path(path)
     make_folder(target)
-    part = target.with_name(target.name + ".part")
     free_before = _free_bytes(target.parent)
     ds = _with_checksums(ds, checksum)
+    tmp: Path | None = None
     try:
-        ds.to_netcdf(part, engine="netcdf4")
-        with open(part, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(part, target)
+        tmp = temp_file(target, suffix)
+        ds.to_netcdf(tmp, engine="netcdf4")
+        if finish is not None:
+            finish(tmp)
+        commit(tmp, target)
     except BaseException as exc:
+        if tmp is not None:
+            discard(tmp)
         why = _write_failure(exc, target.parent, int(ds.nbytes), free_before)
-        discard(part)
         if why is None:
             raise
         raise OutputError(f"cannot write {target}: {why}") from exc

@@ -14,16 +14,16 @@ A part is the pack's dataset (:func:`pypack.io.pack_to_dataset`) plus
 
 A part that cannot be opened, lacks a checksum or a fingerprint, or does not match its
 digest is *damaged*; it is named, run again and never combined.
+
+The lock that keeps a second study out of the same output is :class:`StudyLock` (a
+:class:`pypack.locks.OutputLock`).
 """
 
 from __future__ import annotations
 
-import datetime as _dt
-import fcntl
 import hashlib
 import json
 import os
-import socket
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,14 +31,19 @@ from typing import Any
 
 import netCDF4
 import numpy as np
-import psutil
 import xarray as xr
 
 from . import _version
-from .errors import ParameterError, PypackError
+from .errors import PypackError
 from .io import OutputError, write_dataset
+from .locks import OutputLock, lock_path
 
-#: Suffix of a part being written (removed at the next start if a kill cut it short).
+__all__ = ["DIGEST_ATTRS", "TMP_SUFFIX", "DamagedPartError", "OutputError", "PartCheck",
+           "StudyLock", "check_part", "fingerprint", "lock_path", "parts_dir", "read_part",
+           "write_part"]
+
+#: Suffix of the temporary file of a part being written, ``.NAME.PID.RANDOM.new`` (one
+#: left behind by a killed writer is removed at the next start of the study).
 TMP_SUFFIX = ".new"
 #: Global attributes covered by the digest (the ones the ensemble reads).
 DIGEST_ATTRS = ("part_fingerprint", "scene_toml", "info_json", "measures_json",
@@ -90,35 +95,20 @@ def _digest(nc: netCDF4.Dataset) -> str:
     return h.hexdigest()
 
 
-def _fsync_dir(folder: Path) -> None:
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def write_part(ds: xr.Dataset, path: str | os.PathLike[str], print_: dict[str, Any]) -> None:
     """Write the pack dataset ``ds`` as the part file ``path`` with fingerprint ``print_``,
-    checksums (:func:`pypack.io.write_dataset`) and digest, to ``path.new``, then fsync
-    and rename into place: a part is there whole or not at all."""
-    target = Path(path)
-    tmp = target.with_name(target.name + TMP_SUFFIX)
+    checksums and digest, through a temporary file of its own (``.NAME.PID.RANDOM.new``,
+    see :func:`pypack.io.write_dataset`), fsynced and renamed into place: a part is there
+    whole or not at all. An OutputError names the file and the cause."""
     ds = ds.copy()
     ds.attrs["part_fingerprint"] = json.dumps(print_, sort_keys=True)
-    write_dataset(ds, tmp, checksum=True)
-    try:
-        with netCDF4.Dataset(tmp, "a") as nc:
-            nc.setncattr("part_sha256", _digest(nc))
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-        _fsync_dir(target.parent)
-    except BaseException as exc:
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError | RuntimeError):
-            raise OutputError(f"cannot write {target}: {exc}") from exc
-        raise
+    write_dataset(ds, path, checksum=True, finish=_add_digest, suffix=TMP_SUFFIX)
+
+
+def _add_digest(tmp: Path) -> None:
+    """Store the digest of the written part ``tmp`` in its ``part_sha256`` attribute."""
+    with netCDF4.Dataset(tmp, "a") as nc:
+        nc.setncattr("part_sha256", _digest(nc))
 
 
 def _first_line(exc: BaseException) -> str:
@@ -170,101 +160,11 @@ def read_part(path: str | os.PathLike[str], expected: dict[str, Any]) -> xr.Data
     return xr.load_dataset(path, engine="netcdf4")
 
 
-def lock_path(out: str | os.PathLike[str]) -> Path:
-    """The lock file of the study written to ``out``."""
-    out = Path(out)
-    return out.with_name(out.name + ".lock")
-
-
-def _holder_alive(holder: dict[str, Any]) -> bool:
-    """Is the process recorded in a lock on this host still the one that took it?"""
-    try:
-        proc = psutil.Process(int(holder["pid"]))
-        return abs(proc.create_time() - float(holder.get("create_time", 0.0))) < 1.0
-    except (psutil.Error, KeyError, TypeError, ValueError):
-        return False
-
-
-def _describe(holder: dict[str, Any]) -> str:
-    return (f"pid {holder.get('pid', '?')} on host {holder.get('host', '?')}, started "
-            f"{holder.get('started', '?')}")
-
-
-class StudyLock:
-    """``OUT.lock``: held (an exclusive ``flock``) while a study writes to ``OUT``; it
-    records the holder's pid, host and start time. A second study is refused; a lock left
-    by a process that died on this host is taken over, with a message to ``log``."""
+class StudyLock(OutputLock):
+    """``OUT.lock``, held while a study writes to ``OUT``: :class:`pypack.locks.OutputLock`
+    with the command ``pypack study``. A second study (or ``pypack pack -o OUT``) is
+    refused; a lock left by a process that died on this host is taken over, with a
+    message to ``log``."""
 
     def __init__(self, out: str | os.PathLike[str], log: Callable[[str], None]) -> None:
-        self.path = lock_path(out)
-        self.log = log
-        self.fd: int | None = None
-
-    def _refuse(self, holder: dict[str, Any], why: str) -> ParameterError:
-        return ParameterError(
-            f"{self.path.with_suffix('')} is being written by another study ({_describe(holder)})"
-            f"{why}; wait for it to finish, or use another output")
-
-    def __enter__(self) -> StudyLock:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        me = {"pid": os.getpid(), "host": socket.gethostname(),
-              "create_time": psutil.Process().create_time(),
-              "started": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")}
-        for _ in range(10):
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            try:
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except BlockingIOError:
-                    raise self._refuse(_read_lock(fd), "") from None
-                try:
-                    same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
-                except FileNotFoundError:
-                    same = False
-                if not same:          # removed by its holder meanwhile: try the new one
-                    os.close(fd)
-                    continue
-                holder = _read_lock(fd)
-                if holder.get("unreadable"):
-                    self.log(f"took over the lock {self.path}, which held no readable "
-                             "holder")
-                elif holder:
-                    if holder.get("host") != me["host"]:
-                        raise self._refuse(holder, f"; if it is no longer running, remove "
-                                                   f"{self.path}")
-                    if _holder_alive(holder):
-                        raise self._refuse(holder, "")
-                    self.log(f"took over the lock {self.path} of a study that is no longer "
-                             f"running ({_describe(holder)})")
-                os.ftruncate(fd, 0)
-                os.pwrite(fd, json.dumps(me).encode(), 0)
-                os.fsync(fd)
-            except BaseException:
-                os.close(fd)
-                raise
-            self.fd = fd
-            return self
-        raise PypackError(f"could not take the lock {self.path}")
-
-    def __exit__(self, *exc: object) -> None:
-        if self.fd is None:
-            return
-        try:
-            if os.fstat(self.fd).st_ino == os.stat(self.path).st_ino:
-                os.unlink(self.path)
-        except FileNotFoundError:
-            pass
-        finally:
-            os.close(self.fd)
-            self.fd = None
-
-
-def _read_lock(fd: int) -> dict[str, Any]:
-    raw = os.pread(fd, 4096, 0)
-    if not raw.strip():
-        return {}
-    try:
-        data = json.loads(raw)
-    except ValueError:
-        return {"unreadable": True}
-    return data if isinstance(data, dict) else {}
+        super().__init__(out, log, command="pypack study")

@@ -72,10 +72,19 @@ class Pack:
         return io.pack_to_dataset(self)
 
     def to_netcdf(self, path: str | os.PathLike[str], checksum: bool = True) -> None:
-        """Write the pack to a netCDF file (durably: part file, then rename; with
-        Fletcher-32 checksums unless ``checksum=False``). An
-        :class:`~pypack.io.OutputError` names the file and the cause if it cannot be
-        written."""
+        """Write the pack to a netCDF file, durably and atomically, with Fletcher-32
+        checksums unless ``checksum=False`` (:func:`pypack.io.write_dataset`).
+
+        The write goes through a temporary file of this call alone, renamed into place:
+        a reader of ``path`` sees the old file or the new one, processes writing the same
+        path at once do not disturb each other (the last one wins), and an interrupted
+        write leaves the old file as it was.
+
+        Raises
+        ------
+        OutputError
+            Naming the file and the cause if it cannot be written.
+        """
         io.write_dataset(self.to_dataset(), path, checksum=checksum)
 
     @classmethod

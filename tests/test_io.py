@@ -241,6 +241,25 @@ def test_full_disk_names_the_file_and_leaves_no_part(tmp_path: Path) -> None:
         assert os.listdir(disk) == []
 
 
+def test_an_interrupted_write_keeps_the_old_file_and_removes_its_temporary_file(
+        tmp_path: Path, pack_file: Path) -> None:
+    target = tmp_path / "out.nc"
+    target.write_bytes(pack_file.read_bytes())
+    before = target.read_bytes()
+    seen: list[Path] = []
+
+    def interrupt(tmp: Path) -> None:          # the dataset is written, not yet renamed
+        seen.append(tmp)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        io.write_dataset(xr.load_dataset(pack_file), target, finish=interrupt)
+    (tmp,) = seen
+    assert tmp.parent == tmp_path and tmp.name.startswith(f".out.nc.{os.getpid()}.")
+    assert tmp.name.endswith(io.TMP_SUFFIX)
+    assert target.read_bytes() == before and os.listdir(tmp_path) == ["out.nc"]
+
+
 def test_full_disk_csv_export_leaves_no_part(tmp_path: Path, pack_file: Path) -> None:
     pack = pypack.Pack.from_netcdf(pack_file)
     with tmpfs(tmp_path / "tiny", "16k") as disk:
