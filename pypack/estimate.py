@@ -200,7 +200,8 @@ def list_entries_per_particle(scene: Scene, phi: float, *, nearfield: bool = Tru
     r = radius_moment(p, 1)
     cutoff = nf.cutoff if nearfield and nf.active else 0.0
     reach = max(2.0 * r, cutoff) + scene.dynamics.skin * p.r_max
-    return 0.5 * phi * (reach / r) ** scene.domain.dimension
+    ratio = reach / r          # beyond 1e100 more pairs than any run holds (and a float)
+    return 0.5 * phi * ratio ** scene.domain.dimension if ratio < 1e100 else math.inf
 
 
 def _memory(scene: Scene, n: int, entries: int, threads: int) -> int:
@@ -220,6 +221,16 @@ def _memory(scene: Scene, n: int, entries: int, threads: int) -> int:
     return int(total)
 
 
+#: Counts are reported up to this: far beyond what check_cost lets run, and small enough
+#: for a float to hold and divide (a count of a scene in range can be inf or 1e600).
+COUNT_CAP = 2**100
+
+
+def _count(x: float) -> int:
+    """ceil(x), at most COUNT_CAP (also for inf and NaN)."""
+    return math.ceil(x) if x < COUNT_CAP else COUNT_CAP
+
+
 def _work(scene: Scene) -> tuple[int, int, float, int, int]:
     """(particles, layers, particles per layer, steps per stage, particle-steps)."""
     d, lay = scene.domain, scene.layers
@@ -227,17 +238,19 @@ def _work(scene: Scene) -> tuple[int, int, float, int, int]:
     area = d.floor_area
     volume = mean_particle_volume(scene.particles, dim)
     per_layer = lay.density * area * lay.thickness / volume
-    n_layers = max(1, math.ceil(DENSITY_BOUND[dim] * d.height / (lay.density * lay.thickness)
-                                - 1e-9))
-    n = n_layers * math.ceil(per_layer)
+    n_layers = max(1, _count(DENSITY_BOUND[dim] * d.height / (lay.density * lay.thickness)
+                             - 1e-9))
+    n = min(COUNT_CAP, n_layers * _count(per_layer))
     steps = int(round(scene.dynamics.settle_time / time_step(scene)))
-    moving_layers = sum(min(k, _zone_layers(scene)) for k in range(1, n_layers + 1))
-    particle_steps = steps * math.ceil(per_layer * moving_layers)
+    # sum over k = 1 ... n_layers of min(k, zone), in closed form
+    zone = _zone_layers(scene)
+    m = min(n_layers, zone)
+    moving_layers = m * (m + 1) // 2 + (n_layers - m) * zone
+    particle_steps = steps * _count(per_layer * moving_layers)
     # The last layer's longer stage (dynamics.final_settle_time), once, over the zone.
     extra = max(0.0, scene.dynamics.final_settle_time - scene.dynamics.settle_time)
-    particle_steps += int(round(extra / time_step(scene))) * math.ceil(
-        per_layer * min(n_layers, _zone_layers(scene)))
-    return n, n_layers, per_layer, steps, particle_steps
+    particle_steps += int(round(extra / time_step(scene))) * _count(per_layer * m)
+    return n, n_layers, per_layer, steps, min(COUNT_CAP, particle_steps)
 
 
 def _zone_layers(scene: Scene) -> int:
@@ -275,7 +288,7 @@ def estimate(scene: Scene, threads: int = 1, *, measure: bool | None = True) -> 
         raise ParameterError(f"threads must be an integer >= 1, got {threads!r}")
     dim = scene.domain.dimension
     n, n_layers, per_layer, steps, particle_steps = _work(scene)
-    entries = math.ceil(list_entries_per_particle(scene, DENSITY_BOUND[dim]) * n)
+    entries = _count(list_entries_per_particle(scene, DENSITY_BOUND[dim]) * n)
     if measure is None:
         measure = particle_steps > CONFIRM_SECONDS * FLOOR_SPEED
     speed = measured_speed(dim, threads) if measure else cached_speed(dim, threads)

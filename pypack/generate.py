@@ -85,6 +85,18 @@ def _progress_bar(enabled: bool, scene: Scene) -> Any:
                 bar_format="{desc}: {bar} {n:.3f}/{total:.3f} m {postfix}", file=sys.stderr)
 
 
+def check_seed(seed: Any) -> None:
+    """Raise ParameterError unless ``seed`` is an integer >= 0 (a Python or NumPy integer,
+    not a bool) or a :class:`numpy.random.SeedSequence`."""
+    if isinstance(seed, np.random.SeedSequence):
+        return
+    if (isinstance(seed, int | np.integer) and not isinstance(seed, bool | np.bool_)
+            and seed >= 0):
+        return
+    raise ParameterError(
+        f"seed must be an integer >= 0 or a numpy.random.SeedSequence, got {seed!r}")
+
+
 def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: bool = False,
              *, threads: int = 1, max_layers: int | None = None,
              should_stop: Callable[[], bool] | None = None, yes: bool = False) -> Pack:
@@ -99,7 +111,8 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     ----------
     scene : Scene
     seed : int or numpy.random.SeedSequence
-        The same seed gives the same pack on the same build.
+        An integer >= 0 (a Python or NumPy integer, not a bool) or a SeedSequence
+        (:func:`check_seed`); the same seed gives the same pack on the same build.
     progress : bool
         Show a progress bar (layers, height, simulated time) when stderr is a terminal.
     threads : int
@@ -125,10 +138,12 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         fit in memory or in the compiled core's counters (:func:`pypack.estimate.check_cost`).
     UnstableStepError
         Before anything runs, when dt is beyond the integrator's stable fraction of the
-        Hertz collision time (:func:`pypack.physics.check_step`); or during the run.
+        Hertz collision time or beyond the drag limit 2 m_min / c_fluid
+        (:func:`pypack.physics.check_step`); or during the run.
     ConfirmationRequired
         When the estimated wall time is above an hour and ``yes`` is false.
     """
+    check_seed(seed)
     dim = scene.domain.dimension
     h0, hd = scene.layers.thickness, scene.domain.height
     if max_layers is None:

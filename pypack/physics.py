@@ -1,12 +1,16 @@
-"""Closed-form contact quantities (docs/model.md §2-3), used for time steps and messages.
+"""Closed-form contact quantities (docs/model.md §2-3), used for time steps and messages;
+each one derived from a scene is checked to be a finite number in double precision
+(:func:`representable`), so that an extreme key value in range is named, not a traceback.
 
 This module knows the scene only as a type: :mod:`pypack.scene` uses it (``Scene.fast``),
 not the other way round."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -17,6 +21,98 @@ if TYPE_CHECKING:
 
 #: Safety factor of the paper: dt <= t_c / 5 (after eq. 23).
 STEPS_PER_COLLISION = 5.0
+
+
+# --------------------------------------------------------------------------------------
+# Derived quantities that double precision can represent
+# --------------------------------------------------------------------------------------
+
+def key_values(scene: Scene, keys: Sequence[str]) -> str:
+    """``"key = value unit"`` for each dotted key of the scene, comma-separated; the
+    pseudo-keys ``r_min`` and ``r_max`` give the law's extreme radius and the keys it
+    comes from."""
+    out = []
+    for key in keys:
+        if key in ("r_min", "r_max"):
+            out.append(_radius_text(scene, key))
+            continue
+        *path, name = key.split(".")
+        section: Any = scene
+        for part in path:
+            section = getattr(section, part)
+        value = getattr(section, name)
+        meta = {f.name: f.metadata for f in dataclasses.fields(section)}[name]
+        units = f" {meta['units']}" if meta.get("units") else ""
+        out.append(f"{key} = {value:g}{units}" if isinstance(value, float)
+                   else f"{key} = {value!r}{units}")
+    return ", ".join(out)
+
+
+def _radius_text(scene: Scene, which: str) -> str:
+    p = scene.particles
+    value = p.r_min if which == "r_min" else p.r_max
+    source = {"congruent": "particles.radius",
+              "discrete": "from particles.radii",
+              "table": "from particles.diameters"}.get(
+        p.distribution, "particles.min" if which == "r_min" else "particles.max")
+    return f"{which} = {value:g} m ({source})"
+
+
+def _material_keys(scene: Scene, wall: bool) -> list[str]:
+    keys = ["material.young", "material.poisson"]
+    if wall:
+        keys += [k for k in ("material.wall_young", "material.wall_poisson")
+                 if getattr(scene.material, k.split(".")[1]) is not None]
+    return keys
+
+
+def representable(compute: Callable[[], float], quantity: str, units: str, scene: Scene,
+                  keys: Sequence[str], *, zero: bool = False) -> float:
+    """``compute()``, a quantity derived from the scene, checked to be a finite number
+    > 0 (or >= 0 with ``zero``) in double precision.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``quantity``, its value (or that it over- or underflows) and the keys it
+        is derived from with their values (:func:`key_values`).
+    """
+    try:
+        with np.errstate(all="ignore"):
+            value = float(compute())
+        shown = f"{value:g} {units}".rstrip()
+    except (OverflowError, ZeroDivisionError):
+        value, shown = math.nan, "not computable (it over- or underflows)"
+    if math.isfinite(value) and (value > 0.0 or (zero and value == 0.0)):
+        return value
+    need = ">= 0" if zero else "> 0"
+    raise ParameterError(
+        f"{quantity} is {shown} in double precision for {key_values(scene, keys)}; it "
+        f"must be a finite number {need}: bring these values nearer to physical ones")
+
+
+def effective_moduli(scene: Scene) -> tuple[float, float]:
+    """(E* between two particles, E* between a particle and a wall), Pa, eq. 8
+    (:func:`effective_modulus`), each checked by :func:`representable`."""
+    m = scene.material
+    pair = representable(lambda: effective_modulus(m.young, m.poisson, m.young, m.poisson),
+                         "the effective modulus E* of eq. 8 between two particles", "Pa",
+                         scene, _material_keys(scene, wall=False))
+    wall = representable(
+        lambda: effective_modulus(m.young, m.poisson, m.wall_young or m.young,
+                                  m.poisson if m.wall_poisson is None else m.wall_poisson),
+        "the effective modulus E* of eq. 8 between a particle and a wall", "Pa", scene,
+        _material_keys(scene, wall=True))
+    return pair, wall
+
+
+def smallest_mass(scene: Scene) -> float:
+    """The mass of the smallest particle, rho (4/3) pi r_min^3, kg (checked by
+    :func:`representable`)."""
+    p = scene.particles
+    return representable(lambda: masses(np.array([p.r_min]), p.density)[0],
+                         "the mass of the smallest particle rho (4/3) pi r_min^3", "kg",
+                         scene, ["particles.density", "r_min"])
 
 
 def masses(radii: np.ndarray, density: float) -> np.ndarray:
@@ -39,21 +135,45 @@ def impact_speed(scene: Scene) -> float:
     return math.sqrt(2.0 * scene.forces.gravity * scene.layers.thickness)
 
 
+def collision_keys(scene: Scene, *, speed: bool = True) -> list[str]:
+    """The keys the scene's Hertz collision time depends on, for :func:`key_values`
+    (without those of the impact speed if ``speed`` is false)."""
+    keys = ["particles.density", "r_min", *_material_keys(scene, wall=True)]
+    return keys + (["forces.gravity", "layers.thickness"] if speed else [])
+
+
 def scene_collision_time(scene: Scene, vrel: float | None = None) -> float:
-    """Shortest Hertz collision time of the scene (smallest particles, pair or wall), s."""
-    m = scene.material
-    v = impact_speed(scene) if vrel is None else vrel
-    if v <= 0.0:
-        raise ParameterError(
-            'dynamics.dt = "auto" needs an impact speed: forces.gravity and layers.thickness '
-            "must be > 0")
+    """Shortest Hertz collision time of the scene (smallest particles, pair or wall), s.
+
+    Raises
+    ------
+    ParameterError
+        Without an impact speed (``forces.gravity`` or ``layers.thickness`` 0), or when
+        t_c or a quantity it is made of is 0, infinite or NaN in double precision
+        (:func:`representable`, naming the keys and their values).
+    """
+    if vrel is None:
+        if scene.forces.gravity <= 0.0:
+            raise ParameterError(
+                "the Hertz collision time t_c of eq. 23 (for dynamics.dt = \"auto\" and "
+                "Scene.fast()) needs an impact speed sqrt(2 g h0): forces.gravity = "
+                f"{scene.forces.gravity:g} m/s^2 must be > 0")
+        v = representable(lambda: impact_speed(scene), "the impact speed sqrt(2 g h0)",
+                          "m/s", scene, ["forces.gravity", "layers.thickness"])
+    else:
+        v = vrel
+        if not (math.isfinite(v) and v > 0.0):
+            raise ParameterError(f"the impact speed must be a finite number > 0 m/s, got {v!r}")
     r = scene.particles.r_min
-    mass = float(masses(np.array([r]), scene.particles.density)[0])
-    e_pair = effective_modulus(m.young, m.poisson, m.young, m.poisson)
-    e_wall = effective_modulus(m.young, m.poisson, m.wall_young or m.young,
-                               m.poisson if m.wall_poisson is None else m.wall_poisson)
-    pair = collision_time(mass / 2.0, r / 2.0, e_pair, v)
-    wall = collision_time(mass, r, e_wall, v)
+    mass = smallest_mass(scene)
+    e_pair, e_wall = effective_moduli(scene)
+    keys = collision_keys(scene, speed=vrel is None)
+    pair = representable(lambda: collision_time(mass / 2.0, r / 2.0, e_pair, v),
+                         "the Hertz collision time t_c of eq. 23 between two particles", "s",
+                         scene, keys)
+    wall = representable(lambda: collision_time(mass, r, e_wall, v),
+                         "the Hertz collision time t_c of eq. 23 against a wall", "s",
+                         scene, keys)
     return min(pair, wall)
 
 
@@ -68,14 +188,36 @@ def drag_step(scene: Scene) -> float:
     c = scene.forces.drag
     if c <= 0.0:
         return math.inf
-    return float(masses(np.array([scene.particles.r_min]), scene.particles.density)[0]) / c
+    mass = smallest_mass(scene)
+    return representable(lambda: mass / c, "the drag step m_min / c_fluid", "s", scene,
+                         ["particles.density", "r_min", "forces.drag"])
 
 
 def time_step(scene: Scene) -> float:
     """The scene's dt, s: the given number, or for ``dt = "auto"`` the Hertz step t_c/5
-    of the paper's eq. 23, or the drag step m_min / c_fluid where that is shorter."""
-    dt = scene.dynamics.dt
-    return min(hertz_step(scene), drag_step(scene)) if dt == "auto" else float(dt)
+    of the paper's eq. 23, or the drag step m_min / c_fluid where that is shorter.
+
+    Raises
+    ------
+    ParameterError
+        When a quantity the auto step is made of is not representable
+        (:func:`representable`), or a settling stage of ``dynamics.settle_time`` (or
+        ``final_settle_time``) at this dt has more steps than double precision counts.
+    """
+    dyn = scene.dynamics
+    if dyn.dt == "auto":
+        dt = min(hertz_step(scene), drag_step(scene))
+        what = f'dynamics.dt = "auto" (t_c/5 of eq. 23 or m_min / c_fluid) = {dt:g} s'
+    else:
+        dt = float(dyn.dt)
+        what = f"dynamics.dt = {dt:g} s"
+    stage = max(dyn.settle_time, dyn.final_settle_time)
+    if not math.isfinite(stage / dt):
+        raise ParameterError(
+            f"{what} makes a settling stage of {stage:g} s (dynamics.settle_time, "
+            "dynamics.final_settle_time) infinitely many steps in double precision; use a "
+            "larger dynamics.dt or shorter stages")
+    return dt
 
 
 #: Largest dt / t_c accepted before a pack is generated: Algorithm 2 collisions gain
@@ -83,19 +225,31 @@ def time_step(scene: Scene) -> float:
 MAX_STEP_FRACTION = {"algorithm2": 1.0 / 3.0, "forward-euler": 1.0 / 20.0}
 
 
+#: The explicit drag term -c v of eq. 4 alone multiplies v by 1 - c dt / m each step:
+#: stable for dt <= 2 m / c, i.e. this many drag steps m_min / c (:func:`drag_step`).
+DRAG_STEPS_STABLE = 2.0
+
+
 def check_step(scene: Scene, dt: float) -> None:
     """Raise UnstableStepError before a run whose dt is beyond the integrator's stable
-    fraction of the Hertz collision time (needs gravity and a layer thickness)."""
-    if scene.forces.gravity <= 0.0:
-        return
-    tc = scene_collision_time(scene)
-    limit = MAX_STEP_FRACTION[scene.dynamics.integrator]
-    if dt > limit * tc:
+    fraction of the Hertz collision time (needs gravity and a layer thickness), or
+    beyond the stability limit 2 m_min / c_fluid of the explicit drag term."""
+    if scene.forces.gravity > 0.0:
+        tc = scene_collision_time(scene)
+        limit = MAX_STEP_FRACTION[scene.dynamics.integrator]
+        if dt > limit * tc:
+            raise UnstableStepError(
+                f"dynamics.dt = {dt:.3e} s is {dt / tc:.2f} t_c, beyond the stable "
+                f"{limit:.3g} t_c of {scene.dynamics.integrator} (t_c = {tc:.3e} s, the "
+                f"paper's eq. 23); the Hertz step t_c/5 is {tc / STEPS_PER_COLLISION:.3e} s: "
+                'use a smaller dynamics.dt or dt = "auto"')
+    limit = DRAG_STEPS_STABLE * drag_step(scene)
+    if dt > limit:
         raise UnstableStepError(
-            f"dynamics.dt = {dt:.3e} s is {dt / tc:.2f} t_c, beyond the stable "
-            f"{limit:.3g} t_c of {scene.dynamics.integrator} (t_c = {tc:.3e} s, the paper's eq. 23); "
-            f'the Hertz step t_c/5 is {tc / STEPS_PER_COLLISION:.3e} s: use a smaller '
-            'dynamics.dt or dt = "auto"')
+            f"dynamics.dt = {dt:.3e} s is beyond 2 m_min / c_fluid = {limit:.3e} s, the "
+            "stability limit of the explicit drag term of eq. 4 for "
+            f"{key_values(scene, ['particles.density', 'r_min', 'forces.drag'])}: use a "
+            'smaller dynamics.dt, dt = "auto" or a smaller forces.drag')
 
 
 def hertz_overlap(force: float, rstar: float, estar: float) -> float:
@@ -128,15 +282,28 @@ def static_overlaps(scene: Scene) -> dict[str, float]:
     dict
         ``"pair"`` and ``"wall"``: delta / r_min; ``"force"``: F, N.
     """
-    p, m = scene.particles, scene.material
+    p = scene.particles
     r_lo, r_hi = p.r_min, p.r_max
-    force = p.density * scene.forces.gravity * scene.domain.height * math.pi * r_hi**2
-    e_pair = effective_modulus(m.young, m.poisson, m.young, m.poisson)
-    e_wall = effective_modulus(m.young, m.poisson, m.wall_young or m.young,
-                               m.poisson if m.wall_poisson is None else m.wall_poisson)
-    pair = hertz_overlap(force, r_lo * r_hi / (r_lo + r_hi), e_pair) / r_lo
-    wall = hertz_overlap(force, r_lo, e_wall) / r_lo
-    return {"pair": pair, "wall": wall, "force": force}
+    g = scene.forces.gravity
+    load = ["particles.density", "forces.gravity", "domain.height", "r_max"]
+    force = representable(lambda: p.density * g * scene.domain.height * math.pi * r_hi**2,
+                          "the column load rho g H_d pi r_max^2", "N", scene, load,
+                          zero=True)
+    e_pair, e_wall = effective_moduli(scene)
+    rstar = representable(lambda: r_lo * r_hi / (r_lo + r_hi),
+                          "the reduced radius r_min r_max / (r_min + r_max)", "m", scene,
+                          ["r_min", "r_max"])
+
+    def overlap(radius: float, estar: float) -> float:
+        # 4 E* sqrt(r*) can underflow to 0 only where the overlap is beyond any bound.
+        if force == 0.0:
+            return 0.0
+        try:
+            return hertz_overlap(force, radius, estar) / r_lo
+        except ZeroDivisionError:
+            return math.inf
+
+    return {"pair": overlap(rstar, e_pair), "wall": overlap(r_lo, e_wall), "force": force}
 
 
 def check_load(scene: Scene) -> None:

@@ -2,9 +2,9 @@
 
 A scene holds everything that defines a pack, in SI units. Every key is optional except
 ``domain.dimension``, ``domain.length`` and ``domain.height``; the defaults are the
-paper's common data of its section 5 (docs/model.md §5). Unknown keys, wrong types and
-out-of-range values raise :class:`~pypack.errors.ParameterError` naming the dotted key and
-the allowed range.
+paper's common data of its section 5 (docs/model.md §5). Unknown keys, keys of another
+radius law than the scene's (:data:`LAW_KEYS`), wrong types and out-of-range values raise
+:class:`~pypack.errors.ParameterError` naming the dotted key and the allowed range or keys.
 
 Each field carries its range, choices, type, units and a one-line ``doc`` as metadata;
 :mod:`pypack.scene_reference` turns them into the key reference docs/scene.md.
@@ -20,8 +20,10 @@ from typing import Any, ClassVar
 
 import tomli_w
 
+from . import fields as _fields
 from .errors import ParameterError
-from .fields import Section, set_dotted, spec
+from .fields import Section, apply_changes, spec
+from .fields import set_dotted as set_dotted  # re-exported
 from .files import load_toml as load_toml  # re-exported: the TOML loader of pypack
 from .files import read_toml as read_toml
 from .sizes import size_law
@@ -31,6 +33,8 @@ MAX_SIZE_RATIO = 30.0
 #: Smallest periodic length, in largest radii: contact cells 2 r_max + skin wide must
 #: fit twice, so that the minimum image is the only image in reach.
 PERIODIC_MIN_RADII = 6.0
+#: Largest value of the compiled core's default (32-bit) integers.
+CORE_INT_MAX = 2**31 - 1
 
 
 @dataclass(frozen=True)
@@ -141,7 +145,9 @@ class Particles(Section):
     """Radius law and particle density (docs/model.md §1)."""
 
     _name = "particles"
-    _rules = ("With `gaussian`: `particles.min` ≤ `particles.mean` ≤ `particles.max`; with "
+    _rules = ("Each law takes its own keys besides `distribution` and `density` (the table "
+              "below); a key of another law is an error, whatever its value.",
+              "With `gaussian`: `particles.min` ≤ `particles.mean` ≤ `particles.max`; with "
               "`lognormal`: `particles.min` ≤ `particles.median` ≤ `particles.max`; with "
               "`uniform`: `particles.min` ≤ `particles.max`.",
               "With `discrete`: `radii` and `fractions` of the same length, fractions "
@@ -197,8 +203,21 @@ class Particles(Section):
                            doc="ρ, mass density: mass ρ(4/3)πr³ and inertia (2/5)mr², "
                                "also in 2D.")
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Particles:
+        """The section from a ``[particles]`` table: every key of it must belong to its
+        law (:data:`LAW_KEYS`), whatever its value; a key of another law is an error."""
+        cls.check_keys(data)
+        _fields.check_law_keys(data)
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The keys of the law, with ``distribution`` and ``density``."""
+        return _fields.law_table(super().to_dict(), self.distribution)
+
     def _check(self) -> None:
         kind = self.distribution
+        _fields.check_law_fields(self)
         if kind in ("gaussian", "lognormal", "uniform") and self.min > self.max:
             raise ParameterError(
                 f"particles.min = {self.min:g} m must not exceed particles.max = {self.max:g} m")
@@ -211,9 +230,9 @@ class Particles(Section):
                 f"particles.mean = {self.mean:g} m must lie in [particles.min, particles.max]"
                 f" = [{self.min:g}, {self.max:g}] m")
         if kind == "discrete":
-            self._check_discrete()
+            _fields.check_discrete(self)
         if kind == "table":
-            self._check_table()
+            _fields.check_table(self)
         ratio = self.r_max / self.r_min
         if ratio > MAX_SIZE_RATIO:
             raise ParameterError(
@@ -221,36 +240,6 @@ class Particles(Section):
                 f"smallest {self.r_min:g} m, beyond {MAX_SIZE_RATIO:g}: the time step t_c/5 "
                 "follows the smallest particle while the contact cells (2 r_max wide) fill "
                 f"with up to ~{ratio**3:.3g} small ones each; narrow the law")
-
-    def _check_discrete(self) -> None:
-        if self.radii is None or self.fractions is None:
-            raise ParameterError('particles.distribution = "discrete" needs particles.radii '
-                                 "(m) and particles.fractions")
-        if len(self.radii) != len(self.fractions):
-            raise ParameterError(
-                f"particles.radii has {len(self.radii)} entries but particles.fractions has "
-                f"{len(self.fractions)}: give one fraction per radius")
-        if abs(sum(self.fractions) - 1.0) > 1e-6:
-            raise ParameterError(f"particles.fractions must sum to 1, got "
-                                 f"{sum(self.fractions):.9g}")
-
-    def _check_table(self) -> None:
-        d, q = self.diameters, self.passing
-        if d is None or q is None:
-            raise ParameterError('particles.distribution = "table" needs particles.diameters'
-                                 " (m) and particles.passing")
-        if len(d) < 2 or len(d) != len(q):
-            raise ParameterError(
-                f"particles.diameters ({len(d)} entries) and particles.passing ({len(q)}) "
-                "must have the same length, at least 2")
-        if any(b <= a for a, b in zip(d, d[1:], strict=False)):
-            raise ParameterError(f"particles.diameters must increase strictly, got {list(d)}")
-        if any(b < a for a, b in zip(q, q[1:], strict=False)):
-            raise ParameterError(f"particles.passing must not decrease, got {list(q)}")
-        if q[0] != 0.0 or abs(q[-1] - 1.0) > 1e-9:
-            raise ParameterError(
-                f"particles.passing must rise from 0 at the first aperture to 1 at the last, "
-                f"got {q[0]:g} ... {q[-1]:g}")
 
     @property
     def law(self) -> Any:
@@ -376,10 +365,11 @@ class Layers(Section):
     stop: str = spec("surface", choices=("surface", "max"), kind=str,
                       doc="Bed height of the stop test: the mean of the column tops "
                           "(`surface`) or max(z + r) (`max`).")
-    max_tries: int = spec(200_000, 1, kind=int,
+    max_tries: int = spec(200_000, 1, CORE_INT_MAX, kind=int,
                           doc="RSA tries: with `placement = \"law\"` per radius (then it is "
                               "carried over), with `per-try` consecutive failures before "
-                              "`RSASaturationError`.")
+                              "`RSASaturationError`; at most 2^31 − 1, the compiled core's "
+                              "32-bit integer.")
     #: False (the paper's Algorithm 1): each RSA try draws a new radius, so near
     #: saturation the placed radii lean small. True: a drawn radius is retried until placed
     #: (the exact size law), which can saturate in a slab only a few large diameters thick.
@@ -458,6 +448,12 @@ class Dynamics(Section):
             raise ParameterError(
                 f"dynamics.dt = {self.dt:g} s is longer than dynamics.settle_time = "
                 f"{self.settle_time:g} s: a settling stage would have no step")
+        stage = max(self.settle_time, self.final_settle_time)
+        if not isinstance(self.dt, str) and not math.isfinite(stage / self.dt):
+            raise ParameterError(
+                f"dynamics.dt = {self.dt:g} s makes a settling stage of {stage:g} s "
+                "(dynamics.settle_time, dynamics.final_settle_time) infinitely many steps "
+                "in double precision; use a larger dynamics.dt or shorter stages")
         if self.theta != 0.0:
             raise ParameterError(
                 f"dynamics.theta = {self.theta:g} is not implemented; only theta = 0 "
@@ -499,6 +495,9 @@ class Scene:
         fv = self.forces.fluid_velocity
         if len(fv) == 3 and d == 2 and fv[2] != 0.0:
             raise ParameterError("forces.fluid_velocity has 2 components in 2D")
+        if len(fv) == 2 and d == 3:
+            raise ParameterError(f"forces.fluid_velocity has 3 components (x, y, z) in 3D, "
+                                 f"got {list(fv)}")
         r_max = self.particles.r_max
         across = self.domain.narrowest
         if across < 2.0 * r_max:
@@ -571,9 +570,12 @@ class Scene:
 
     @classmethod
     def from_toml_text(cls, text: str) -> Scene:
-        return cls.from_dict(tomllib.loads(text))
+        """A scene from TOML text, as :meth:`to_toml` writes it and pack files store it
+        (also with every ``[particles]`` key, as it once did: ``read_legacy_particles``)."""
+        return cls.from_dict(_fields.read_legacy_particles(tomllib.loads(text)))
 
     def to_dict(self) -> dict[str, Any]:
+        """Nested dicts shaped like the TOML file (``[particles]``: its law's keys only)."""
         return {name: getattr(self, name).to_dict() for name in _SECTIONS}
 
     def to_toml(self) -> str:
@@ -588,8 +590,9 @@ class Scene:
         return fast_scene(self)
 
     def replace(self, **changes: Any) -> Scene:
-        """A modified copy; keys are dotted, e.g. ``replace(**{"dynamics.rotations": False})``."""
+        """A modified copy; keys are dotted, e.g. ``replace(**{"dynamics.rotations": False})``;
+        a change of law drops the old law's keys (:func:`apply_changes`)."""
         data = self.to_dict()
-        for key, value in changes.items():
-            set_dotted(data, key, value)
+        apply_changes(data, changes)
         return Scene.from_dict(data)
+

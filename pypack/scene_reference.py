@@ -15,9 +15,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from .fields import COMMON_PARTICLE_KEYS, DEFAULT_LAW, LAW_KEYS
 from .fields import Section as _Section
 from .fields import range_text as _range_text
-from .scene import _SECTIONS, Scene
+from .scene import _SECTIONS, Particles, Scene
 
 COMMAND = "python -m pypack.scene_reference docs/scene.md"
 
@@ -29,11 +30,14 @@ INTRO = f"""\
 A scene is a TOML file in SI units with the tables below (`pypack.Scene.from_toml`).
 Every key is optional except `domain.dimension`, `domain.length` and `domain.height`
 (and `domain.width` in 3D); the defaults are the paper's common data of its section 5
-(see [model.md](model.md) §5). An unknown table or key, a value of the wrong type or one
-outside its allowed range raises `pypack.ParameterError` naming the dotted key and the
-allowed range. The dotted keys of the first column are also what
-`Scene.replace(**{{"dynamics.rotations": False}})` and the sweeps of a study take.
-In the ranges, `[` and `]` include the bound, `(` and `)` exclude it."""
+(see [model.md](model.md) §5). An unknown table or key, a `[particles]` key of another
+radius law than the scene's, a value of the wrong type or one outside its allowed range
+raises `pypack.ParameterError` naming the dotted key and the allowed range or keys. The
+dotted keys of the first column are also what `Scene.replace(**{{"dynamics.rotations":
+False}})` and the sweeps of a study take; a change of `particles.distribution` there
+drops the base's keys of the old law that the new law does not take
+(`pypack.scene.apply_changes`). In the ranges, `[` and `]` include the bound, `(` and
+`)` exclude it."""
 
 
 def _number(value: float | int) -> str:
@@ -104,7 +108,21 @@ def _table(cls: type[_Section]) -> list[str]:
     if cls._rules:
         lines += ["", "Checks across keys:", ""]
         lines += [f"- {rule}" for rule in cls._rules]
+    if cls is Particles:
+        lines += ["", *_law_table()]
     return lines + [""]
+
+
+def _law_table() -> list[str]:
+    """Which ``[particles]`` keys each radius law takes (:data:`pypack.scene.LAW_KEYS`)."""
+    common = ", ".join(f"`particles.{k}`" for k in COMMON_PARTICLE_KEYS)
+    lines = [f"Keys of each law (every law also takes {common}):", "",
+             "| `particles.distribution` | its keys |", "|---|---|"]
+    for law, keys in LAW_KEYS.items():
+        default = " (default)" if law == DEFAULT_LAW else ""
+        lines.append(f"| `{_literal(law)}`{default} | "
+                     + ", ".join(f"`particles.{k}`" for k in keys) + " |")
+    return lines
 
 
 def scene_reference() -> str:
@@ -116,8 +134,11 @@ def scene_reference() -> str:
         for sub in _subsections(cls):
             lines += _table(sub)
     lines += ["## Checks across sections", "",
-              "r_max and r_min are `particles.radius` (congruent) or `particles.max` and "
-              "`particles.min` (gaussian).", ""]
+              "r_max and r_min are the largest and smallest radius of the law: "
+              "`particles.radius` (congruent), `particles.max` and `particles.min` "
+              "(gaussian, lognormal, uniform), the extremes of `particles.radii` (discrete) "
+              "or half the extreme apertures of the classes with mass of "
+              "`particles.diameters` (table).", ""]
     lines += [f"- {rule}" for rule in Scene._rules]
     return "\n".join(lines) + "\n"
 

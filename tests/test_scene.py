@@ -34,6 +34,13 @@ def scene_with(section: str, key: str, value: object) -> pypack.Scene:
     ("dynamics", "theta", 0.5, r"dynamics\.theta = 0\.5 is not implemented"),
     ("layers", "density", 1.2, r"layers\.density"),
     ("layers", "stop", "median", r"layers\.stop"),
+    ("layers", "max_tries", 2**31,
+     r"layers\.max_tries = 2147483648 is out of range; allowed \[1, 2147483647\]$"),
+    ("layers", "max_tries", 0, r"layers\.max_tries = 0 is out of range"),
+    ("layers", "max_tries", 1.5, r"layers\.max_tries must be an integer"),
+    ("particles", "mean", 0.01, r"particles\.mean is a key of the gaussian law; this "
+     r"scene's particles\.distribution = \"congruent\" \(the default\) uses radius$"),
+    ("dynamics", "dt", 5e-324, r"dynamics\.dt = 4\.94066e-324 s makes a settling stage"),
 ])
 def test_out_of_range_values_name_key_and_range(section, key, value, message):
     with pytest.raises(ParameterError, match=message):
