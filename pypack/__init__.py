@@ -1,8 +1,17 @@
-"""pypack: dense random packs of spheres and discs for DEM (Campello & Cassares 2016)."""
+"""pypack: dense random packs of spheres and discs for DEM (Campello & Cassares 2016).
 
-from . import analysis, export
+The public names are imported when first used (PEP 562), so that ``import pypack`` and
+the ``pypack`` command start at once; ``from pypack import generate`` works as usual.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING, Any
+
 from ._version import __version__
-from .core import neighbour_pairs, simulate
 from .errors import (
     ConfirmationRequired,
     OutputError,
@@ -13,10 +22,22 @@ from .errors import (
     UnsettledPackWarning,
     UnstableStepError,
 )
-from .generate import generate
-from .results import Pack, State
-from .scene import Scene
-from .study import open_study, run_study
+
+if TYPE_CHECKING:
+    from . import analysis, export
+    from .core import neighbour_pairs, simulate
+    from .generate import generate
+    from .results import Pack, State
+    from .scene import Scene
+    from .study import open_study, run_study
+
+#: Public name -> the module that defines it (a subpackage: the name is the module).
+_LAZY = {
+    "analysis": ".analysis", "export": ".export",
+    "neighbour_pairs": ".core", "simulate": ".core", "generate": ".generate",
+    "Pack": ".results", "State": ".results", "Scene": ".scene",
+    "open_study": ".study", "run_study": ".study",
+}
 
 __all__ = [
     "ConfirmationRequired", "OutputError", "Pack", "ParameterError", "PypackError",
@@ -24,3 +45,31 @@ __all__ = [
     "UnstableStepError", "__version__", "analysis", "export", "generate", "neighbour_pairs",
     "open_study", "run_study", "simulate",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    where = _LAZY.get(name)
+    if where is None:
+        raise AttributeError(f"module 'pypack' has no attribute {name!r}")
+    module = importlib.import_module(where, __name__)
+    value = module if name in ("analysis", "export") else getattr(module, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """The package's module object. Importing the submodule ``pypack.generate`` binds the
+    package attribute ``generate`` to that module; here the function of the same name,
+    the public one, is bound instead."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "generate" and isinstance(value, types.ModuleType):
+            value = value.generate
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

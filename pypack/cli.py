@@ -3,14 +3,16 @@
 One error style: a user's error (a wrong file, a bad TOML, an option out of range, an
 output that cannot be written) prints ``pypack: error: ...`` and exits with 2, never a
 traceback (``pypack --debug COMMAND`` shows it); warnings print as ``pypack: warning:
-...``; an interrupt (Ctrl-C) prints one line, saying how to resume a study, and exits
-with 130.
+...``; an interrupt (Ctrl-C, SIGTERM or SIGHUP, from start-up on) prints one line, saying
+how to resume a study, and exits with 128 + the signal's number (130, 143, 129).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import signal
 import sys
 import tomllib
 import traceback
@@ -19,14 +21,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-import numpy as np
-
 from ._version import __version__
 from .errors import PypackError, RunInterrupted
 
 #: Exit status of a user's error and of an interrupted run (128 + SIGINT).
 EXIT_ERROR = 2
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = 128 + signal.SIGINT
 
 
 def _integer(low: int, what: str = "") -> Callable[[str], int]:
@@ -47,8 +47,6 @@ def _integer(low: int, what: str = "") -> Callable[[str], int]:
 
 
 def _cmd_pack(args: argparse.Namespace) -> int:
-    from .estimate import check_cost, estimate
-    from .generate import generate
     from .io import OutputError, check_output, pack_size_bound, same_file
     from .scene import Scene
 
@@ -65,11 +63,27 @@ def _cmd_pack(args: argparse.Namespace) -> int:
         check_output(args.output, inputs=[args.scene], size=pack_size_bound(scene))
     if args.plot:
         check_output(args.plot, inputs=[args.scene])
+    with contextlib.ExitStack() as held:
+        if args.output:           # a second writer of the same file is refused
+            from .locks import OutputLock
+            held.enter_context(OutputLock(args.output, _log, command="pypack pack"))
+        return _run_pack(args, scene)
+
+
+def _log(message: str) -> None:
+    print(f"pypack: {message}", file=sys.stderr, flush=True)
+
+
+def _run_pack(args: argparse.Namespace, scene: Any) -> int:
+    from .estimate import check_cost, estimate
+    from .generate import generate
+
     est = estimate(scene, args.threads, measure=None)
     print(est, flush=True)
+    # generate() checks the cost itself; it is told that the user's answer is in already.
     check_cost(est, yes=args.yes)
     pack = generate(scene, seed=args.seed, progress=not args.quiet, threads=args.threads,
-                    yes=args.yes)
+                    yes=True)
     info = pack.info
     dim = scene.domain.dimension
     unit = "m^2" if dim == 2 else "m^3"
@@ -114,7 +128,8 @@ def _study_inputs(path: str) -> list[str]:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .estimate import CONFIRM_SECONDS, FLOOR_SPEED, check_cost, describe_cost, estimate
+    import numpy as np
+
     from .io import OutputError, check_output, pack_size_bound
     from .study import Study, parts_dir, run_study, summary
 
@@ -128,17 +143,10 @@ def _cmd_study(args: argparse.Namespace) -> int:
         raise OutputError(f"cannot write {args.output}: its part folder {parts} is a file")
     size = 2 * study.packs * sum(pack_size_bound(c.scene) for c in cells)
     check_output(args.output, inputs=inputs, size=size)
-    # The speed is measured (once per dimension, cached) when the whole study's work could
-    # take long, even where each pack alone is small.
-    ests = [estimate(c.scene, args.threads, measure=False) for c in cells]
-    work = study.packs * sum(e.particle_steps for e in ests)
-    if work > CONFIRM_SECONDS * FLOOR_SPEED and not all(e.speed_measured for e in ests):
-        ests = [estimate(c.scene, args.threads, measure=True) for c in cells]
-    line = describe_cost(ests, packs=study.packs, workers=args.workers)
-    print(line if line.startswith("estimate") else f"estimate: {line}", flush=True)
-    check_cost(ests, packs=study.packs, workers=args.workers, yes=args.yes)
+    scenes = {c.index: c.scene for c in cells}
     ds = run_study(study, args.output, workers=args.workers, scheduler=args.scheduler,
-                   resume=args.resume, threads=args.threads)
+                   resume=args.resume, threads=args.threads,
+                   confirm=lambda todo: _confirm_study(args, scenes, todo))
     s = summary(ds)
     total = float(ds.wall_time.sum())
     print(f"wrote {args.output}: {int(ds.phi.size)} packs, {total:.1f} s of pack wall time "
@@ -148,9 +156,35 @@ def _cmd_study(args: argparse.Namespace) -> int:
         where = {d: ds[d].values[i].item() for d, i in zip(dims, idx, strict=True)}
         cell = s.sel(**where)
         label = ", ".join(f"{k}={v}" for k, v in where.items()) or "all"
-        print(f"  {label}: phi = {float(cell['mean']):.4f} ± {float(cell['std']):.4f} "
-              f"(CV {float(cell['cv']):.4f}), {float(cell['wall_time']):.1f} s per pack")
+        spread = (f"± {float(cell['std']):.4f} (CV {float(cell['cv']):.4f})"
+                  if ds.sizes["pack"] > 1 else "(1 pack)")
+        print(f"  {label}: phi = {float(cell['mean']):.4f} {spread}, "
+              f"{float(cell['wall_time']):.1f} s per pack")
     return 0
+
+
+def _confirm_study(args: argparse.Namespace, scenes: dict[Any, Any], todo: list[Any]) -> None:
+    """Print the cost of the packs that will run (on resume only those) and refuse or ask
+    as :func:`pypack.estimate.check_cost` does."""
+    from .estimate import CONFIRM_SECONDS, FLOOR_SPEED, check_cost, describe_cost, estimate
+
+    counts: dict[Any, int] = {}
+    for task in todo:
+        counts[task.cell_index] = counts.get(task.cell_index, 0) + 1
+
+    def per_pack(measure: bool) -> list[Any]:
+        ests = {i: estimate(scenes[i], args.threads, measure=measure) for i in counts}
+        return [ests[i] for i, n in counts.items() for _ in range(n)]
+
+    # The speed is measured (once per dimension, cached) when the whole study's work could
+    # take long, even where each pack alone is small.
+    ests = per_pack(False)
+    work = sum(e.particle_steps for e in ests)
+    if work > CONFIRM_SECONDS * FLOOR_SPEED and not all(e.speed_measured for e in ests):
+        ests = per_pack(True)
+    line = describe_cost(ests, workers=args.workers)
+    print(line if line.startswith("estimate") else f"estimate: {line}", flush=True)
+    check_cost(ests, workers=args.workers, yes=args.yes)
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -285,10 +319,15 @@ def _show_warning(message: Warning | str, category: type[Warning], filename: str
     print(f"pypack: warning: {message}", file=sys.stderr if file is None else file, flush=True)
 
 
-def _fail(exc: BaseException, debug: bool, message: str, status: int) -> int:
-    if debug:
-        traceback.print_exception(exc)
-    print(message, file=sys.stderr, flush=True)
+def _fail(exc: BaseException | None, debug: bool, message: str, status: int) -> int:
+    """Print the one line of an error or an interrupt (with ``--debug`` its traceback
+    first) and return the exit status; a closed terminal (SIGHUP) changes neither."""
+    try:
+        if debug and exc is not None:
+            traceback.print_exception(exc)
+        print(message, file=sys.stderr, flush=True)
+    except OSError:
+        pass
     return status
 
 
@@ -301,33 +340,81 @@ def _os_error(exc: OSError) -> str:
     return f"{name}: {text}" if name else text
 
 
+class _StopSignals:
+    """While the command runs, SIGTERM and SIGHUP act as Ctrl-C does (KeyboardInterrupt,
+    one line, no traceback); which signal came first is kept for the exit status. A
+    signal ignored from the start (e.g. SIGHUP under nohup) stays ignored."""
+
+    SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+    def __init__(self) -> None:
+        self.signum = signal.SIGINT
+        self.seen = False
+        self.previous: dict[int, Any] = {}
+
+    def _raise(self, signum: int, frame: Any) -> None:
+        if not self.seen:
+            self.signum, self.seen = signum, True
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> _StopSignals:
+        try:
+            for sig in self.SIGNALS:
+                if signal.getsignal(sig) is not signal.SIG_IGN:
+                    self.previous[sig] = signal.signal(sig, self._raise)
+        except ValueError:        # not the main thread: no signals here
+            pass
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self.previous.items():
+            signal.signal(sig, old)
+
+
+def _interrupted(args: argparse.Namespace, signum: int) -> str:
+    """The one line of a command stopped by a signal outside a study's own handling
+    (start-up, planning, a pack): what is kept and how to go on."""
+    how = ("interrupted" if signum == signal.SIGINT else
+           f"interrupted by {signal.Signals(signum).name}")
+    if args.command == "study":
+        from .resume import resume_command
+
+        command = resume_command(args.study, args.output, workers=args.workers,
+                                 scheduler=args.scheduler, threads=args.threads,
+                                 fast=args.fast)
+        return f"{how}; finished packs are kept, resume with: {command}"
+    if args.command == "pack":
+        return f"{how}; nothing was written"
+    return how
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``pypack`` command with ``argv`` (default: ``sys.argv[1:]``); returns the
-    exit status: 0, 2 for a user's error, 130 when interrupted."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    with warnings.catch_warnings():
-        warnings.showwarning = _show_warning
+    exit status: 0, 2 for a user's error, 128 + the signal's number when stopped by
+    SIGINT (130), SIGTERM (143) or SIGHUP (129)."""
+    with _StopSignals() as signals:
         try:
-            return int(args.func(args))
-        except RunInterrupted as exc:
-            return _fail(exc, args.debug, f"pypack: {exc}", EXIT_INTERRUPTED)
-        except KeyboardInterrupt as exc:
-            # Ctrl-C before a study has its own handler in place (while it plans), or in
-            # any other command: say what to do next.
-            fast = " --fast" if getattr(args, "fast", False) else ""
-            where = {"pack": "; nothing was written",
-                     "study": "; finished packs are kept, resume with: pypack study "
-                              f"{getattr(args, 'study', '')} -o {getattr(args, 'output', '')}"
-                              f"{fast} --resume"}.get(args.command, "")
-            text = str(exc) or f"interrupted{where}"
-            return _fail(exc, args.debug, f"pypack: {text}", EXIT_INTERRUPTED)
-        except PypackError as exc:
-            return _fail(exc, args.debug, f"pypack: error: {exc}", EXIT_ERROR)
-        except OSError as exc:
-            return _fail(exc, args.debug, f"pypack: error: {_os_error(exc)}", EXIT_ERROR)
-        except tomllib.TOMLDecodeError as exc:   # a TOML read without pypack.scene.load_toml
-            return _fail(exc, args.debug, f"pypack: error: invalid TOML: {exc}", EXIT_ERROR)
+            args = build_parser().parse_args(argv)
+        except KeyboardInterrupt:
+            return _fail(None, False, "pypack: interrupted", 128 + signals.signum)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            try:
+                return int(args.func(args))
+            except RunInterrupted as exc:
+                return _fail(exc, args.debug, f"pypack: {exc}", 128 + exc.signum)
+            except KeyboardInterrupt as exc:
+                # A signal before a study has its own handler in place (while it plans),
+                # or in any other command: say what is kept and what to do next.
+                return _fail(exc, args.debug, f"pypack: {_interrupted(args, signals.signum)}",
+                             128 + signals.signum)
+            except PypackError as exc:
+                return _fail(exc, args.debug, f"pypack: error: {exc}", EXIT_ERROR)
+            except OSError as exc:
+                return _fail(exc, args.debug, f"pypack: error: {_os_error(exc)}", EXIT_ERROR)
+            except tomllib.TOMLDecodeError as exc:   # a TOML read without scene.load_toml
+                return _fail(exc, args.debug, f"pypack: error: invalid TOML: {exc}",
+                             EXIT_ERROR)
 
 
 if __name__ == "__main__":

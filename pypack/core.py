@@ -98,50 +98,59 @@ CHECK_PARTICLE_STEPS = 1_000_000
 
 
 class _Interrupts:
-    """Ctrl-C while the compiled core runs a stage.
+    """Ctrl-C (and SIGTERM, SIGHUP) while the compiled core runs a stage.
 
-    In the main thread, while the stage runs, SIGINT only records itself (a handler that
-    cannot raise). The core asks :meth:`progress` every few steps; it then acts as the
-    caller's handler would: with Python's default handler Ctrl-C stops the stage at once;
-    a handler of the caller's own (a study's) is called right there, inside the callback
-    where its exception can be caught, and the stage stops only if it raises. An ignored
-    SIGINT (SIG_IGN) stays ignored, and outside the main thread nothing is swapped.
+    In the main thread, while the stage runs, each of these signals whose handler is a
+    Python function only records itself (a handler that cannot raise). The core asks
+    :meth:`progress` every few steps; it then acts as the caller's handler would: with
+    Python's default SIGINT handler Ctrl-C stops the stage at once; a handler of the
+    caller's own (a study's, the command line's) is called right there, inside the
+    callback where its exception can be caught, and the stage stops only if it raises.
+    An ignored or default signal keeps its disposition, and outside the main thread
+    nothing is swapped.
     """
 
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
     def __init__(self) -> None:
-        self.pending = 0
+        self.pending: list[int] = []
         self.stop = False
         self.error: BaseException | None = None
         main = threading.current_thread() is threading.main_thread()
-        self.previous = signal.getsignal(signal.SIGINT) if main else None
+        self.previous: dict[int, Any] = {}
+        if main:
+            for sig in self.SIGNALS:
+                handler = signal.getsignal(sig)
+                if callable(handler):
+                    self.previous[sig] = handler
 
     def _record(self, signum: int, frame: Any) -> None:
-        self.pending += 1
+        self.pending.append(signum)
 
     def progress(self, steps: int) -> int:
         """Asked by the core between steps: 1 stops the stage."""
         while self.pending:
-            self.pending -= 1
-            if self.previous is signal.default_int_handler:
+            signum = self.pending.pop(0)
+            handler = self.previous[signum]
+            if handler is signal.default_int_handler:
                 self.stop = True
-            elif callable(self.previous):
+            else:
                 try:
-                    self.previous(signal.SIGINT, None)
+                    handler(signum, None)
                 except BaseException as exc:          # noqa: BLE001 - re-raised after
                     self.error, self.stop = exc, True
         return 1 if self.stop else 0
 
     @contextlib.contextmanager
     def watching(self) -> Iterator[_Interrupts]:
-        swap = callable(self.previous)
-        if swap:
-            signal.signal(signal.SIGINT, self._record)
+        for sig in self.previous:
+            signal.signal(sig, self._record)
         try:
             yield self
         finally:
-            if swap:
-                signal.signal(signal.SIGINT, self.previous)
-            self.progress(0)                     # a Ctrl-C after the last check
+            for sig, handler in self.previous.items():
+                signal.signal(sig, handler)
+            self.progress(0)                     # a signal after the last check
 
 
 def cell_order(positions: np.ndarray, cell: float) -> np.ndarray:

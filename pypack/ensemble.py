@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -16,13 +16,14 @@ import xarray as xr
 
 from ._version import __version__
 from .analysis import CONTACT_TOLERANCE, coordination, fabric, hexatic, steinhardt
+from .errors import ParameterError, PypackError, RunInterrupted
 from .io import AXES, global_attributes
 from .parts import fingerprint, read_part
 from .scene import Scene
 
 if TYPE_CHECKING:
     from .executors import Task
-    from .study import Study
+    from .study import Study, Sweep
 
 #: Per-pack scalars of the ensemble: name -> (info key, units, long name).
 PACK_SCALARS = {
@@ -91,10 +92,92 @@ def _pad(values: Iterable[np.ndarray], length: int, fill: float) -> np.ndarray:
     return out
 
 
-def combine(study: Study, tasks: list[Task]) -> xr.Dataset:
-    """Combine the part files of every task into the ensemble Dataset; every part is
-    verified first (:func:`pypack.parts.read_part`), so a damaged one is never used."""
-    parts = [read_part(t.part, fingerprint(t.scene_toml, t.seed, t.spawn_key)) for t in tasks]
+def sweep_coordinate(sweep: Sweep) -> np.ndarray:
+    """The coordinate values of a sweep's dimension (docs: README, "Studies").
+
+    Booleans stay booleans, integers int64, numbers float64 and strings strings; a sweep
+    whose values mix kinds (``["auto", 1e-4]``) or are lists (vectors) is labelled by
+    text: a string as it is, anything else as JSON (``"0.0001"``, ``"[1.0, 0.0, 0.0]"``).
+
+    Raises
+    ------
+    ParameterError
+        When two values would be stored as the same label, or an integer does not fit
+        64 bits.
+    """
+    values = list(sweep.labels)
+    if all(isinstance(v, bool) for v in values):
+        out = np.array(values, dtype=bool)
+    elif all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        if not all(-(2**63) <= v < 2**63 for v in values):
+            raise ParameterError(f"sweep {sweep.source!r}: the values {values} do not fit a "
+                                 "64-bit integer coordinate")
+        out = np.array(values, dtype=np.int64)
+    elif all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+        out = np.array(values, dtype=np.float64)
+    elif all(isinstance(v, str) for v in values):
+        out = np.array(values, dtype=object)
+    else:
+        out = np.array([v if isinstance(v, str) else json.dumps(v) for v in values],
+                       dtype=object)
+    if len(set(out.tolist())) != len(values):
+        raise ParameterError(f"sweep {sweep.source!r}: the values {values} would be stored "
+                             f"as the labels {out.tolist()}, which are not all different")
+    return out
+
+
+def _coordinates(study: Study) -> dict[str, Any]:
+    coords: dict[str, Any] = {"pack": ("pack", np.arange(study.packs),
+                                       {"long_name": "pack number in the cell", "units": "1"})}
+    for s in study.sweeps:
+        coords[s.name] = (s.name, sweep_coordinate(s),
+                          {"long_name": f"swept {s.name}", "units": "1"})
+    return coords
+
+
+def check_storable(study: Study) -> None:
+    """Write the study's coordinates and cell scenes to a scratch netCDF file, as the
+    ensemble will store them, so that a value that cannot be stored is refused before
+    the first pack runs (ParameterError naming the sweep)."""
+    import tempfile
+
+    coords = _coordinates(study)
+    sweep_dims = [s.name for s in study.sweeps]
+    text = np.full(study.shape, "scene", dtype=object)
+    ds = xr.Dataset({"scene_toml": (sweep_dims, text),
+                     "phi": ([*sweep_dims, "pack"], np.zeros((*study.shape, study.packs)))},
+                    coords=coords)
+    with tempfile.TemporaryDirectory(prefix="pypack-check-") as folder:
+        try:
+            ds.to_netcdf(Path(folder) / "coords.nc", engine="netcdf4")
+        except (TypeError, ValueError, OverflowError, RuntimeError) as exc:
+            raise ParameterError(f"the study's sweep values cannot be stored in its netCDF "
+                                 f"ensemble: {exc}") from None
+
+
+def combine(study: Study, tasks: list[Task], *,
+            should_stop: Callable[[], bool] | None = None) -> xr.Dataset:
+    """Combine the part files of every task into the ensemble Dataset.
+
+    Every part is verified first (:func:`pypack.parts.read_part`), so a damaged one is
+    never used, and the scene it records must be its cell's scene. ``should_stop`` is
+    asked between two parts; when it returns True the combine ends with
+    :class:`~pypack.errors.RunInterrupted` (no netCDF call is ever interrupted)."""
+    cells = {c.index: c for c in study.cells()}
+    parts = []
+    for t in tasks:
+        if should_stop is not None and should_stop():
+            raise RunInterrupted("the combine was stopped on request")
+        part = read_part(t.part, fingerprint(t.scene_toml, t.seed, t.spawn_key))
+        cell = cells.get(tuple(t.cell_index))
+        expected = None if cell is None else cell.scene.to_toml()
+        if expected is None or t.scene_toml != expected or \
+                part.attrs.get("scene_toml") != expected:
+            where = "no cell" if cell is None else f"cell ({study.where(cell.labels)})"
+            raise PypackError(f"part {t.part} does not hold a pack of the scene of its "
+                              f"{where}; it cannot be combined: remove it and rerun with "
+                              "--resume")
+        parts.append(part)
     shape = (*study.shape, study.packs)
     dims = [s.name for s in study.sweeps] + ["pack"]
     n_max = max(p.sizes["particle"] for p in parts)
@@ -138,7 +221,7 @@ def combine(study: Study, tasks: list[Task]) -> xr.Dataset:
                                _pad((p["layer_wall_time"].values for p in parts), l_max,
                                     np.nan).reshape(*shape, l_max),
                                {"units": "s", "long_name": "wall-clock time of each layer"})
-    cells = study.cells()
+    cells = list(cells.values())
     scene_text = np.array([c.scene.to_toml() for c in cells], dtype=object)
     sweep_dims = [s.name for s in study.sweeps]
     data["scene_toml"] = (sweep_dims, scene_text.reshape(study.shape),
@@ -146,11 +229,7 @@ def combine(study: Study, tasks: list[Task]) -> xr.Dataset:
     data["dimension"] = (sweep_dims, np.array([c.scene.domain.dimension for c in cells])
                          .reshape(study.shape),
                          {"long_name": "space dimension of the cell", "units": "1"})
-    coords: dict[str, Any] = {"pack": ("pack", np.arange(study.packs),
-                                       {"long_name": "pack number in the cell", "units": "1"})}
-    for s in study.sweeps:
-        labels = np.array(s.labels, dtype=object if isinstance(s.labels[0], str) else None)
-        coords[s.name] = (s.name, labels, {"long_name": f"swept {s.name}", "units": "1"})
+    coords = _coordinates(study)
     attrs = global_attributes("pypack packing study")
     attrs.update({
         "study_toml": study.text, "master_seed": study.seed, "pypack_version": __version__,

@@ -31,7 +31,12 @@ class RSASaturationError(PypackError):
 
 
 class RunInterrupted(PypackError):
-    """A run was asked to stop (e.g. by Ctrl-C) and stopped cleanly before finishing."""
+    """A run was asked to stop (Ctrl-C, SIGTERM or SIGHUP) and stopped cleanly before
+    finishing; ``signum`` is the signal's number (SIGINT, 2, where none is known)."""
+
+    def __init__(self, message: str = "", signum: int = 2) -> None:
+        super().__init__(message)
+        self.signum = int(signum)
 
 
 class UnsettledPackWarning(UserWarning):

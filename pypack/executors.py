@@ -4,9 +4,10 @@ Dask cluster.
 Every executor runs :func:`make_pack` for each task and hands the finished pack's dataset
 to the caller's ``deliver`` (which writes the part file): workers never write files and
 need no shared disk. A task whose worker dies is run again, up to a limit, then counted
-as failed while the rest of the study goes on. On the first Ctrl-C (see :class:`Stop`)
-no new pack starts and the running ones end at their next stage boundary; the second
-raises :class:`KeyboardInterrupt` at once.
+as failed while the rest of the study goes on. On the first Ctrl-C, SIGTERM or SIGHUP (see
+:class:`Stop`) no new pack starts and the running ones end at their next stage boundary;
+the second raises :class:`KeyboardInterrupt` at once. Warnings a pack raises in its worker
+come back with its outcome and are logged as one line naming the pack and its cell.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import threading
 import time
 import traceback
 import uuid
+import warnings
 from collections import deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -46,6 +48,13 @@ POLL = 0.2
 DASK_RESUBMITS = 2
 #: How long a Dask client tries to reach its scheduler.
 CONNECT_TIMEOUT = "30s"
+#: The signals that stop a run as one Ctrl-C does: what a terminal (INT, HUP), a batch
+#: system, systemd or `timeout` (TERM) sends.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class SchedulerLost(PypackError):
+    """The Dask scheduler of a study went away (its address in the message)."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +68,7 @@ class Task:
     seed: int
     part: str
     threads: int
+    where: str = ""          # the cell's labels in words, for messages
 
     @property
     def spawn_key(self) -> tuple[int, ...]:
@@ -71,16 +81,38 @@ class Task:
 
 @dataclass
 class Stop:
-    """The stop request of a run: set by :func:`interrupts` on the first Ctrl-C. With
-    ``raise_second`` the second raises KeyboardInterrupt in the signal handler (a pack
-    running in this process); without, the executor raises it at its next look (the
-    local pool, which must not be interrupted while it spawns a worker, and Dask, whose
-    client must not be interrupted inside its own calls)."""
+    """The stop request of a run: set by :func:`interrupts` on the first stop signal
+    (SIGINT, SIGTERM or SIGHUP), whose number ``signum`` keeps. With ``raise_second`` the
+    second raises KeyboardInterrupt in the signal handler (a pack running in this
+    process); without, the executor raises it at its next look (the local pool, which
+    must not be interrupted while it spawns a worker, Dask, whose client must not be
+    interrupted inside its own calls, and the combine, which reads and writes netCDF)."""
 
     raise_second: bool = True
     requested: bool = False
     told: bool = False      # the executor has passed the request on
     presses: int = 0
+    signum: int = signal.SIGINT
+
+    @contextmanager
+    def shielded(self) -> Iterator[Stop]:
+        """No signal raises inside the block (netCDF I/O: an exception raised there can
+        leave the library's lock held, a hang); a second signal that came meanwhile
+        raises KeyboardInterrupt at its end, where it would have raised."""
+        before, self.raise_second = self.raise_second, False
+        try:
+            yield self
+        finally:
+            self.raise_second = before
+        if before and self.presses > 1:
+            raise KeyboardInterrupt
+
+    @property
+    def how(self) -> str:
+        """"interrupted" (Ctrl-C) or "interrupted by SIGTERM" / "by SIGHUP"."""
+        if self.signum == signal.SIGINT:
+            return "interrupted"
+        return f"interrupted by {signal.Signals(self.signum).name}"
 
 
 @dataclass
@@ -104,38 +136,50 @@ def make_pack(task: Task, should_stop: Callable[[], bool] | None = None) -> xr.D
     return ds
 
 
-def _attempt(task: Task, should_stop: Callable[[], bool]) -> tuple[str, Any]:
-    """("done", dataset), ("interrupted", None), ("failed", message) or ("error", text)."""
-    try:
-        return "done", make_pack(task, should_stop)
-    except RunInterrupted:
-        return "interrupted", None
-    except PypackError as exc:
-        return "failed", str(exc)
-    except Exception as exc:      # a bug: sent back with its traceback
-        return "error", "".join(traceback.format_exception(exc))
+def _attempt(task: Task, should_stop: Callable[[], bool]) -> tuple[str, Any, list[str]]:
+    """(kind, payload, warnings): ("done", dataset), ("interrupted", None), ("failed",
+    message) or ("error", text), with the messages of the warnings the pack raised."""
+    with warnings.catch_warnings(record=True) as caught:     # the caller's filters apply
+        try:
+            kind, payload = "done", make_pack(task, should_stop)
+        except RunInterrupted:
+            kind, payload = "interrupted", None
+        except PypackError as exc:
+            kind, payload = "failed", str(exc)
+        except Exception as exc:      # a bug: sent back with its traceback
+            kind, payload = "error", "".join(traceback.format_exception(exc))
+    notes = list(dict.fromkeys(str(w.message) for w in caught))
+    return kind, payload, notes
 
 
 @contextmanager
 def interrupts(stop: Stop) -> Iterator[Stop]:
-    """Handle SIGINT while the block runs (main thread only): the first sets
-    ``stop.requested``, the second raises KeyboardInterrupt."""
+    """Handle SIGINT, SIGTERM and SIGHUP while the block runs (main thread only): the
+    first sets ``stop.requested`` (and ``stop.signum``), the second raises
+    KeyboardInterrupt where ``stop.raise_second`` allows it. An ignored signal (e.g.
+    SIGHUP under nohup) stays ignored."""
 
     def handler(signum: int, frame: Any) -> None:
+        if not stop.requested:
+            stop.signum = signum
         stop.presses += 1
         stop.requested = True
         if stop.presses > 1 and stop.raise_second:
             raise KeyboardInterrupt
 
+    previous: dict[int, Any] = {}
     try:
-        previous = signal.signal(signal.SIGINT, handler)
+        for sig in STOP_SIGNALS:
+            if sig == signal.SIGINT or signal.getsignal(sig) is not signal.SIG_IGN:
+                previous[sig] = signal.signal(sig, handler)
     except ValueError:            # not the main thread: no signals here
         yield stop
         return
     try:
         yield stop
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def _stopping(running: int | None) -> str:
@@ -154,8 +198,8 @@ def run_serial(tasks: list[Task], stop: Stop, deliver: Deliver, log: Log) -> Out
     for task in tasks:
         if stop.requested:
             break
-        kind, payload = _attempt(task, lambda: stop.requested)
-        _take(out, deliver, task, kind, payload, "in this process")
+        kind, payload, notes = _attempt(task, lambda: stop.requested)
+        _take(out, deliver, task, kind, payload, "in this process", notes, log)
     if stop.requested:
         log("interrupt: the running pack stopped at its stage boundary; no new pack starts")
     return out
@@ -185,8 +229,10 @@ def _die_with_parent(parent: int) -> None:
 def worker_main(conn: Connection, parent: int) -> None:
     """Loop of a local worker process: receive a task, send back its outcome. A message
     that arrives while a pack runs asks it to stop at its next stage boundary; ``None``
-    (or a closed pipe) ends the worker. SIGINT is ignored: the parent decides."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    (or a closed pipe) ends the worker. The stop signals are ignored: the parent, which
+    a terminal or a batch system signals too, decides; the worker dies with it."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
     _die_with_parent(parent)
     conn.send(("ready", os.getpid()))
     while True:
@@ -265,7 +311,7 @@ def run_pool(tasks: list[Task], workers: int, retries: int, stop: Stop, deliver:
     pool = [_start_worker(ctx) for _ in range(min(workers, len(queue)))]
     at_once = True
 
-    def handle(w: _Worker, kind: str, payload: Any) -> None:
+    def handle(w: _Worker, kind: str, payload: Any, notes: list[str] | None = None) -> None:
         nonlocal start_failures
         if kind == "ready":
             w.ready, start_failures = True, 0
@@ -273,7 +319,7 @@ def run_pool(tasks: list[Task], workers: int, retries: int, stop: Stop, deliver:
         task, w.task = w.task, None
         if task is None:
             return
-        _take(out, deliver, task, kind, payload, "in its worker")
+        _take(out, deliver, task, kind, payload, "in its worker", notes or [], log)
 
     def died(w: _Worker) -> None:
         nonlocal start_failures
@@ -362,7 +408,7 @@ def _pack_version(ds: xr.Dataset) -> str:
         return "?"
 
 
-def dask_task(task: Task, stop_event: str) -> tuple[str, Any]:
+def dask_task(task: Task, stop_event: str) -> tuple[str, Any, list[str]]:
     """The task as a Dask worker runs it: its outcome (see :func:`_attempt`) goes back to
     the client; ``stop_event`` names a ``distributed.Event`` set on the first Ctrl-C."""
     from distributed import Event
@@ -381,7 +427,7 @@ def dask_task(task: Task, stop_event: str) -> tuple[str, Any]:
         return bool(last[1])
 
     if should_stop():
-        return "interrupted", None
+        return "interrupted", None, []
     return _attempt(task, should_stop)
 
 
@@ -449,13 +495,13 @@ def run_dask(tasks: list[Task], scheduler: Any, stop: Stop, deliver: Deliver,
                         out.failures.append(f"{task.name}: its Dask task ended "
                                             f"{fut.status} {again} times")
                     continue
-                kind, payload = fut.result()
+                kind, payload, notes = fut.result()
                 if kind == "done" and (v := _pack_version(payload)) != __version__:
                     out.failures.append(f"{task.name}: its Dask worker runs pypack {v}, this "
                                         f"client {__version__}; install the same version on "
                                         "every machine")
                 else:
-                    _take(out, deliver, task, kind, payload, "on its Dask worker")
+                    _take(out, deliver, task, kind, payload, "on its Dask worker", notes, log)
                 fut.release()
     except BaseException:
         client.cancel(list(futures), force=True)
@@ -466,9 +512,14 @@ def run_dask(tasks: list[Task], scheduler: Any, stop: Stop, deliver: Deliver,
     return out
 
 
-def _take(out: Any, deliver: Any, task: Task, kind: str, payload: Any, where: str) -> None:
-    """Take one task's outcome: a finished pack is delivered, a failed one counted, and an
-    unexpected error in the worker stops the study with its traceback."""
+def _take(out: Any, deliver: Any, task: Task, kind: str, payload: Any, where: str,
+          notes: list[str], log: Log) -> None:
+    """Take one task's outcome: its warnings are logged, one line each naming the pack
+    and its cell; a finished pack is delivered, a failed one counted, and an unexpected
+    error in the worker stops the study with its traceback."""
+    for note in notes:
+        cell = f" ({task.where})" if task.where else ""
+        log(f"warning: pack {task.name}{cell}: {' '.join(note.split())}")
     if kind == "done":
         deliver(task, payload)
     elif kind == "failed":

@@ -30,12 +30,12 @@ from __future__ import annotations
 import itertools
 import json
 import os
-import shlex
+import signal
 import sys
 import tomllib
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -43,23 +43,65 @@ import numpy as np
 import psutil
 import xarray as xr
 
-from .ensemble import PACK_SCALARS, cell_pack, combine, pack_measures, summary
+from .ensemble import PACK_SCALARS, cell_pack, check_storable, combine, pack_measures, summary
 from .errors import ParameterError, PypackError, RunInterrupted
-from .executors import Outcome, Stop, Task, interrupts, run_dask, run_pool, run_serial
+from .executors import (
+    Outcome,
+    SchedulerLost,
+    Stop,
+    Task,
+    interrupts,
+    run_dask,
+    run_pool,
+    run_serial,
+)
+from .fast import fast_scene
 from .io import open_pypack_dataset, write_dataset
 from .parts import TMP_SUFFIX, StudyLock, check_part, fingerprint, parts_dir, write_part
-from .scene import Scene, set_dotted
+from .resume import resume_command
+from .scene import Scene, apply_changes
 
 __all__ = ["PACK_SCALARS", "Cell", "Study", "Sweep", "Task", "cell_pack", "combine",
-           "open_study", "pack_measures", "parts_dir", "plan", "run_study", "summary"]
+           "open_study", "pack_measures", "parts_dir", "plan", "resume_command", "run_study",
+           "summary"]
 
 @dataclass(frozen=True)
 class Sweep:
-    """One dimension of a study: its name, coordinate labels and per-label changes."""
+    """One dimension of a study: its name, coordinate labels and per-label changes;
+    ``source`` is how the study file names it (``"material.friction"`` for a list,
+    ``"sweep.variant"`` for a table of named entries)."""
 
     name: str
     labels: tuple[Any, ...]
     changes: tuple[dict[str, Any], ...]
+    source: str = ""
+
+    @property
+    def keys(self) -> set[str]:
+        """Every key some entry of the sweep sets (``base`` included)."""
+        return {k for change in self.changes for k in change}
+
+
+def _overlap(a: str, b: str) -> bool:
+    """Whether the dotted keys ``a`` and ``b`` set the same value (one may hold the other,
+    as ``forces.nearfield`` holds ``forces.nearfield.cutoff``)."""
+    return a == b or a.startswith(b + ".") or b.startswith(a + ".")
+
+
+def _refuse_overlaps(sweeps: list[Sweep]) -> None:
+    """A cell's labels must say what it ran: no key is set by two sweeps, and at most one
+    sweep switches the base scene (otherwise the later sweep would silently win)."""
+    for a, b in itertools.combinations(sweeps, 2):
+        for ka in sorted(a.keys):
+            kb = next((k for k in sorted(b.keys) if _overlap(ka, k)), None)
+            if kb is None:
+                continue
+            what = ("both switch the base scene (key 'base')" if ka == "base" else
+                    f"both set {ka!r}" if ka == kb else f"set {ka!r} and {kb!r}")
+            raise ParameterError(
+                f"sweeps {a.source!r} and {b.source!r} {what}: the cells' labels would not "
+                "say which value ran; set each key (and base) in one sweep only, e.g. one "
+                "named sweep whose entries combine both")
 
 
 @dataclass(frozen=True)
@@ -83,6 +125,8 @@ def _same(value: Any) -> Any:
         return ("number", float(value))
     if isinstance(value, str):
         return ("str", value)
+    if isinstance(value, list | tuple):         # a vector: [1, 0] is [1.0, 0.0]
+        return ("list", tuple(_same(v) for v in value))
     return ("other", json.dumps(value, sort_keys=True, default=str))
 
 
@@ -149,7 +193,7 @@ class Study:
                     raise ParameterError(f"sweep {key!r} has no values")
                 _refuse_duplicates(key, value)
                 sweeps.append(Sweep(key.split(".")[-1], tuple(value),
-                                    tuple({key: v} for v in value)))
+                                    tuple({key: v} for v in value), key))
             elif isinstance(value, dict):
                 labels, changes = [], []
                 for label, entry in value.items():
@@ -161,7 +205,7 @@ class Study:
                         _flatten(k, v, flat)
                     labels.append(label)
                     changes.append(flat)
-                sweeps.append(Sweep(key, tuple(labels), tuple(changes)))
+                sweeps.append(Sweep(key, tuple(labels), tuple(changes), f"sweep.{key}"))
             else:
                 raise ParameterError(f"sweep {key!r} must be a list of values or a table of "
                                      f"named entries, got {value!r}")
@@ -169,8 +213,10 @@ class Study:
         if len(set(names)) != len(names) or "pack" in names or "particle" in names:
             raise ParameterError(f"sweep dimension names must be unique and not 'pack' or "
                                  f"'particle': {names}")
+        _refuse_overlaps(sweeps)
         study = cls(Path(root), data["base"], packs, seed, tuple(sweeps), text, fast=fast)
         study.cells()            # validates every cell's scene now, not in a worker
+        check_storable(study)    # and that its coordinates can be written
         return study
 
     def _scene_data(self, base: str) -> dict[str, Any]:
@@ -189,19 +235,20 @@ class Study:
             for sweep, i in zip(self.sweeps, index, strict=True):
                 changes.update(sweep.changes[i])
             data = self._scene_data(changes.pop("base", self.base))
-            for key, value in changes.items():
-                set_dotted(data, key, value)
             labels = tuple(s.labels[i] for s, i in zip(self.sweeps, index, strict=True))
             try:
+                apply_changes(data, changes)
                 scene = Scene.from_dict(data)
                 if self.fast:                  # the sweep's own keys win over fast()'s
-                    scene = scene.fast().replace(**changes)
+                    scene = fast_scene(scene, keep=changes)
             except ParameterError as exc:
-                where = ", ".join(f"{s.name}={lab!r}" for s, lab in
-                                  zip(self.sweeps, labels, strict=True))
-                raise ParameterError(f"study cell ({where}): {exc}") from exc
+                raise ParameterError(f"study cell ({self.where(labels)}): {exc}") from exc
             out.append(Cell(tuple(index), labels, scene))
         return out
+
+    def where(self, labels: tuple[Any, ...]) -> str:
+        """A cell's labels in words, e.g. ``friction=0.1, example='b'``."""
+        return ", ".join(f"{s.name}={lab!r}" for s, lab in zip(self.sweeps, labels, strict=True))
 
     def pack_seed(self, cell: Cell, k: int) -> np.random.SeedSequence:
         return np.random.SeedSequence(self.seed, spawn_key=(*cell.index, k))
@@ -217,9 +264,10 @@ def plan(study: Study, out: str | os.PathLike[str], threads: int = 1) -> list[Ta
     tasks = []
     for cell in study.cells():
         toml = cell.scene.to_toml()
+        where = study.where(cell.labels)
         for k in range(study.packs):
             part = folder / f"{cell.key}-p{k:04d}.nc"
-            tasks.append(Task(cell.index, k, toml, study.seed, str(part), threads))
+            tasks.append(Task(cell.index, k, toml, study.seed, str(part), threads, where))
     return tasks
 
 
@@ -266,26 +314,11 @@ def _triage(tasks: list[Task], folder: Path, log: Callable[[str], None]) -> list
     return todo
 
 
-def _resume_command(study: Study, out: str | os.PathLike[str], workers: int,
-                    scheduler: Any, threads: int) -> str:
-    if not study.source:
-        return "run_study(..., resume=True) with the same study and output"
-    cmd = ["pypack", "study", study.source, "-o", str(out)]
-    if isinstance(scheduler, str):
-        cmd += ["--scheduler", scheduler]
-    elif workers > 1:
-        cmd += ["--workers", str(workers)]
-    if threads != 1:
-        cmd += ["--threads", str(threads)]
-    if study.fast:
-        cmd += ["--fast"]
-    return shlex.join([*cmd, "--resume"])
-
-
 def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str],
               workers: int = 1, scheduler: Any = None, resume: bool = False,
               threads: int = 1, *, retries: int = 2,
-              log: Callable[[str], None] | None = None) -> xr.Dataset:
+              log: Callable[[str], None] | None = None,
+              confirm: Callable[[list[Task]], None] | None = None) -> xr.Dataset:
     """Run a study and write its ensemble to ``out`` (netCDF).
 
     Parameters
@@ -303,7 +336,9 @@ def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str]
     retries : times a pack whose local worker process died is run again before it
         counts as failed (on Dask the scheduler's ``allowed-failures`` decides)
     log : called with each message (resume, retries, interrupts, a stale lock taken
-        over); default: printed to stderr
+        over, a pack's warnings); default: printed to stderr
+    confirm : called with the tasks that will run (on resume only the missing, stale
+        and damaged ones), before any runs; it may raise to stop (e.g. a cost check)
 
     Returns
     -------
@@ -312,12 +347,15 @@ def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str]
     Raises
     ------
     RunInterrupted
-        on Ctrl-C (SIGINT): the first lets running packs end at their next stage
-        boundary and keeps every finished pack, the second stops at once; the message
+        on Ctrl-C (SIGINT), SIGTERM or SIGHUP (its ``signum``): the first lets running
+        packs end at their next stage boundary and keeps every finished pack, the second
+        stops at once; during the combine and the final write a signal never interrupts
+        netCDF I/O: the combine stops between two parts, a write is finished. The message
         says how to resume.
     PypackError
-        when packs failed (the others are kept), a part is damaged at combine time, or
-        another study holds ``out.lock`` (ParameterError).
+        when packs failed (the others are kept), a part is damaged at combine time, the
+        Dask scheduler is lost, or another process holds ``out.lock``
+        (ParameterError).
     """
     if not isinstance(study, Study):
         study = Study.from_toml(study)
@@ -331,63 +369,120 @@ def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str]
                       "cores this process may use: the packs share cores and each runs "
                       "slower (the results do not change)", RuntimeWarning, stacklevel=2)
     tasks = plan(study, out, threads)
-    folder = parts_dir(out)
+    command = resume_command(study.source, out, workers=workers, scheduler=scheduler,
+                             threads=threads, fast=study.fast)
+    run = _Run(study, tasks, parts_dir(out), command, log,
+               Stop(raise_second=scheduler is None and workers <= 1))
+    # The handlers are in place from the lock to the final read: a signal anywhere in
+    # between stops the study at a safe point, and the lock is always released.
+    with interrupts(run.stop), StudyLock(out, run.emit):
+        try:
+            todo = run.prepare(resume)
+            if todo and confirm is not None:
+                confirm(todo)
+            run.execute(todo, workers, scheduler, retries)
+            return run.finish(out)
+        except KeyboardInterrupt:     # a second signal, where raising is safe
+            name = "interrupt" if run.stop.signum == signal.SIGINT else \
+                f"signal ({signal.Signals(run.stop.signum).name})"
+            raise run.stopped(f"stopped at once by a second {name}") from None
+
+
+@dataclass
+class _Run:
+    """One run of a study into its output: what is done, the stop request, messages."""
+
+    study: Study
+    tasks: list[Task]
+    folder: Path
+    command: str                   # the resume command
+    log: Callable[[str], None] | None
+    stop: Stop
+    done: set[str] = field(default_factory=set)
     bar: Any = None
 
-    def emit(message: str) -> None:
-        if log is not None:
-            log(message)
-        elif bar is not None:
-            bar.write(f"pypack: {message}", file=sys.stderr)
-        else:
-            print(f"pypack: {message}", file=sys.stderr, flush=True)
+    def emit(self, message: str) -> None:
+        if self.log is not None:
+            self.log(message)
+            return
+        try:
+            if self.bar is not None:
+                self.bar.write(f"pypack: {message}", file=sys.stderr)
+            else:
+                print(f"pypack: {message}", file=sys.stderr, flush=True)
+        except OSError:           # a closed terminal (SIGHUP): the study goes on stopping
+            pass
 
-    with StudyLock(out, emit):
-        existing = [t for t in tasks if Path(t.part).exists()]
+    def stopped(self, how: str) -> RunInterrupted:
+        return RunInterrupted(
+            f"{how}: {len(self.done)} of {len(self.tasks)} packs are finished and kept in "
+            f"{self.folder}; resume with: {self.command}", self.stop.signum)
+
+    def prepare(self, resume: bool) -> list[Task]:
+        """The tasks to run: all, or on resume those whose part is not sound and current."""
+        existing = [t for t in self.tasks if Path(t.part).exists()]
         if existing and not resume:
             raise ParameterError(
-                f"{folder} already holds {len(existing)} finished packs; pass resume=True "
-                "(--resume) to keep them and run only the missing ones, or remove the folder")
-        folder.mkdir(parents=True, exist_ok=True)
+                f"{self.folder} already holds {len(existing)} finished packs; pass "
+                "resume=True (--resume) to keep them and run only the missing ones, or "
+                "remove the folder")
+        self.folder.mkdir(parents=True, exist_ok=True)
         for pattern in ("*.part", f"*{TMP_SUFFIX}"):      # writes cut short by a kill
-            for stale in folder.glob(pattern):
+            for stale in self.folder.glob(pattern):
                 stale.unlink()
-        todo = _triage(tasks, folder, emit) if existing else tasks
-        done = {t.name for t in tasks} - {t.name for t in todo}
+        with self.stop.shielded():
+            todo = _triage(self.tasks, self.folder, self.emit) if existing else self.tasks
+        self.done.update({t.name for t in self.tasks} - {t.name for t in todo})
+        return todo
 
-        def deliver(task: Task, ds: xr.Dataset) -> None:
+    def deliver(self, task: Task, ds: xr.Dataset) -> None:
+        with self.stop.shielded():
             write_part(ds, task.part, fingerprint(task.scene_toml, task.seed, task.spawn_key))
-            done.add(task.name)
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix_str(f"last phi = {float(ds['phi'].values):.4f}")
+            self.done.add(task.name)
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix_str(f"last phi = {float(ds['phi'].values):.4f}")
 
-        def stopped(how: str) -> RunInterrupted:
-            return RunInterrupted(
-                f"{how}: {len(done)} of {len(tasks)} packs are finished and kept in {folder}; "
-                f"resume with: {_resume_command(study, out, workers, scheduler, threads)}")
-
-        stop = Stop(raise_second=scheduler is None and workers <= 1)
-        bar = _progress(len(tasks), len(done))
+    def execute(self, todo: list[Task], workers: int, scheduler: Any, retries: int) -> None:
+        if self.stop.requested:
+            raise self.stopped(self.stop.how)
+        self.bar = _progress(len(self.tasks), len(self.done))
         try:
-            with interrupts(stop):
-                try:
-                    outcome = _execute(todo, workers, scheduler, retries, stop, deliver, emit)
-                except KeyboardInterrupt:
-                    raise stopped("stopped at once by a second interrupt") from None
+            outcome = _execute(todo, workers, scheduler, retries, self.stop, self.deliver,
+                               self.emit)
+        except SchedulerLost as exc:
+            raise PypackError(f"{exc}: {len(self.done)} of {len(self.tasks)} packs are "
+                              f"finished and kept in {self.folder}; resume with: "
+                              f"{self.command}") from None
         finally:
-            if bar is not None:
-                bar.close()
-            bar = None
-        if stop.requested:
-            raise stopped("interrupted")
+            if self.bar is not None:
+                self.bar.close()
+            self.bar = None
+        if self.stop.requested:
+            raise self.stopped(self.stop.how)
         if outcome.failures:
             raise PypackError(
-                f"{len(outcome.failures)} of {len(todo)} packs failed ({len(done)} finished "
-                f"packs are kept in {folder}; fix the cause and rerun with --resume). First "
-                f"failure: {outcome.failures[0]}")
-        write_dataset(combine(study, tasks), out)
-    return open_study(out)
+                f"{len(outcome.failures)} of {len(todo)} packs failed ({len(self.done)} "
+                f"finished packs are kept in {self.folder}; fix the cause and rerun with "
+                f"--resume). First failure: {outcome.failures[0]}")
+
+    def finish(self, out: str | os.PathLike[str]) -> xr.Dataset:
+        """Combine, write and read back the ensemble. From here on no signal raises inside
+        netCDF I/O (an exception there can leave the library's lock held: a hang): the
+        combine looks between two parts, and the final write, once begun, is finished."""
+        stop = self.stop
+        stop.raise_second = False
+        try:
+            ensemble = combine(self.study, self.tasks, should_stop=lambda: stop.requested)
+        except RunInterrupted:
+            raise self.stopped(f"{stop.how} while the finished packs were combined") from None
+        if stop.requested:
+            raise self.stopped(f"{stop.how} before the ensemble was written")
+        write_dataset(ensemble, out)
+        result = open_study(out)
+        if stop.requested:
+            self.emit(f"{stop.how} while the ensemble was written; it is complete: {out}")
+        return result
 
 
 def _execute(todo: list[Task], workers: int, scheduler: Any, retries: int, stop: Stop,

@@ -113,7 +113,7 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 
 def test_no_import_cycle_in_the_package() -> None:
     graph = import_graph()
-    assert "pypack.generate" in graph["pypack"]          # the graph sees the real imports
+    assert "pypack.generate" in graph["pypack.executors"]   # the graph sees the real imports
     assert find_cycle(graph) is None, " -> ".join(find_cycle(graph) or [])
 
 
@@ -141,6 +141,18 @@ def test_version_flag(command: list[str]) -> None:
     out = subprocess.run(command + ["--version"], capture_output=True, text=True, timeout=60,
                          check=True)
     assert out.stdout.strip() == f"pypack {pypack.__version__}"
+
+
+def test_import_and_the_command_line_start_at_once() -> None:
+    """``import pypack`` and the command's own module import no NumPy, SciPy or xarray
+    (a Ctrl-C or SIGTERM during start-up then meets the command's handlers); the public
+    names still resolve, ``pypack.generate`` to the function."""
+    code = ("import sys, pypack, pypack.cli; heavy = [m for m in ('numpy', 'scipy', "
+            "'xarray', 'netCDF4') if m in sys.modules]; print(heavy); "
+            "import pypack.study; print(callable(pypack.generate), pypack.Scene.__name__)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True)
+    assert out.stdout.split("\n")[:2] == ["[]", "True Scene"], out.stdout
 
 
 def test_python_dash_m_pypack_runs_the_cli() -> None:

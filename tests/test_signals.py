@@ -1,0 +1,212 @@
+"""Every signal a terminal or a batch system sends, as it sends it: SIGTERM and SIGHUP
+to a running `pypack study` (one process, a local pool) and `pypack pack`, Ctrl-C while
+the finished packs are combined, and Ctrl-C or SIGTERM during start-up. Each ends with
+one line, exit 128 + the signal's number, the lock released and every finished pack
+kept; a study then resumes to the dataset of an uninterrupted run."""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import pty
+import random
+import select
+import shlex
+import signal
+import subprocess
+import sys
+import termios
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+from faults import SCENE, terminal_sigint
+from test_study_faults import (
+    N_LONG,
+    TIMEOUT,
+    cli,
+    long_study,  # noqa: F401 - a fixture
+    n_parts,
+    same_packs,
+    spawn,  # noqa: F401 - a fixture
+    wait_for,
+    write_study,
+)
+
+from pypack.study import open_study, run_study
+
+pytestmark = pytest.mark.filterwarnings("ignore::pypack.UnsettledPackWarning")
+
+
+def lines_of(err: str) -> list[str]:
+    return [ln for ln in err.strip().splitlines() if ln.strip()]
+
+
+def test_a_closed_terminal_stops_a_study_cleanly(tmp_path, long_study):  # noqa: F811
+    """`pypack study` on a terminal that closes (the kernel sends SIGHUP to its
+    foreground process group; what the study prints then goes nowhere): exit 129, the
+    finished packs kept, the lock removed, no process left."""
+    study, reference = long_study
+    out = tmp_path / "out.nc"
+    master, slave = pty.openpty()
+
+    def on_the_terminal() -> None:            # the pty becomes the controlling terminal
+        os.setsid()
+        fcntl.ioctl(slave, termios.TIOCSCTTY, 0)
+
+    proc = subprocess.Popen(cli("study", str(study), "-o", str(out)), stdin=slave,
+                            stdout=slave, stderr=slave, preexec_fn=on_the_terminal)
+    os.close(slave)
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while n_parts(out) < 1 and proc.poll() is None and time.monotonic() < deadline:
+            if select.select([master], [], [], 0.05)[0]:   # what it prints to its terminal
+                with contextlib.suppress(OSError):
+                    os.read(master, 65536)
+        assert n_parts(out) >= 1 and proc.poll() is None
+        os.close(master)                      # the terminal goes away
+        proc.wait(timeout=TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
+    assert proc.returncode == 128 + signal.SIGHUP
+    done = n_parts(out)
+    assert 1 <= done < N_LONG and not out.exists()
+    assert not out.with_name(out.name + ".lock").exists()
+    same_packs(run_study(study, out, resume=True, log=lambda m: None), reference)
+
+
+@pytest.mark.parametrize("sig, workers", [(signal.SIGTERM, 2), (signal.SIGHUP, 1)])
+def test_term_and_hup_stop_a_study_as_ctrl_c_does(tmp_path, spawn, long_study,  # noqa: F811
+                                                  sig, workers):
+    """What Slurm, systemd, `timeout` (TERM) and a closed terminal (HUP) send: running
+    packs end at their next stage boundary, finished ones are kept, the lock is removed,
+    one line gives the full resume command; exit 128 + the signal. Workers of the pool
+    get the signal too (the whole process group, as a terminal sends it) and leave it to
+    the parent."""
+    study, reference = long_study
+    out = tmp_path / "o ut.nc"
+    args = ["study", str(study), "-o", str(out)] + (["--workers", "2"] if workers > 1 else [])
+    proc = spawn(cli(*args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: n_parts(out) >= 1, proc=proc)
+    children = psutil.Process(proc.pid).children(recursive=True)
+    os.killpg(proc.pid, sig)
+    _, err = proc.communicate(timeout=TIMEOUT)
+    _, alive = psutil.wait_procs(children, timeout=10)
+    assert not alive
+    assert proc.returncode == 128 + sig, err
+    assert "Traceback" not in err
+    last = lines_of(err)[-1]
+    done = n_parts(out)
+    assert last.startswith(f"pypack: interrupted by {sig.name}: {done} of {N_LONG} packs "
+                           "are finished and kept in "), err
+    command = shlex.split(last.split("resume with: ", 1)[1])
+    assert command == ["pypack", "study", str(study), "-o", str(out),
+                       *(["--workers", "2"] if workers > 1 else []), "--resume"]
+    assert 1 <= done < N_LONG and not out.exists()
+    assert not out.with_name(out.name + ".lock").exists()
+    same_packs(run_study(study, out, resume=True, log=lambda m: None), reference)
+
+
+def test_term_stops_a_pack_and_writes_nothing(tmp_path, spawn):  # noqa: F811
+    (tmp_path / "slow.toml").write_text(SCENE.replace("settle_time = 0.5",
+                                                      "settle_time = 20.0"))
+    proc = spawn([sys.executable, "-m", "pypack", "pack", "slow.toml", "-q", "-o", "slow.nc"],
+                 cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert "estimate" in proc.stdout.readline()
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == 143, err
+    assert lines_of(err) == ["pypack: interrupted by SIGTERM; nothing was written"]
+    assert not list(tmp_path.glob("slow.nc*"))
+
+
+def interrupt_combine(folder: Path, study: Path, out: Path, delay: float) -> tuple[int, str]:
+    """Run `pypack study --resume` on a study whose packs are all finished (so it only
+    combines and writes) and send SIGINT ``delay`` s after it says so."""
+    out.unlink(missing_ok=True)
+    proc = subprocess.Popen(cli("study", str(study), "-o", str(out), "--resume"),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=terminal_sigint, cwd=folder)
+    try:
+        assert proc.stderr is not None
+        head = proc.stderr.readline()
+        assert head.startswith("pypack: resume:"), head
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)      # a hang fails here
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=30)
+    return proc.returncode, head + err
+
+
+def check_combine_interrupt(code: int, err: str, out: Path, packs: int) -> None:
+    """Exit 0 (the signal came during the final write, which is finished) or 130 with
+    one line; either way the parts are kept, the lock is gone, and an ensemble file, if
+    there is one, is whole."""
+    assert "Traceback" not in err, err
+    assert not out.with_name(out.name + ".lock").exists()
+    assert n_parts(out) == packs
+    if code != 0:
+        assert code == 130, err
+        last = lines_of(err)[-1]
+        assert last.startswith("pypack: interrupted"), err
+        assert "resume with: " in last, err
+    if code == 0 or out.exists():
+        assert open_study(out).phi.size == packs
+
+
+@pytest.fixture(scope="module")
+def finished_study(tmp_path_factory) -> tuple[Path, Path, int]:
+    """A study of 24 small packs, all finished: its resume only combines and writes."""
+    folder = tmp_path_factory.mktemp("combine")
+    study = write_study(folder, packs=6, height=0.03, settle=0.05)
+    out = folder / "out.nc"
+    run_study(study, out, log=lambda m: None)
+    return folder, study, 24
+
+
+def test_ctrl_c_during_the_combine_never_hangs(finished_study):
+    """A few timed interrupts spread over the combine and the write (the long loop is
+    the slow test below and workflows/signals)."""
+    folder, study, packs = finished_study
+    for delay in (0.0, 0.1, 0.3):
+        code, err = interrupt_combine(folder, study, folder / "out.nc", delay)
+        check_combine_interrupt(code, err, folder / "out.nc", packs)
+
+
+@pytest.mark.slow
+def test_fifty_timed_interrupts_of_the_combine(finished_study):
+    folder, study, packs = finished_study
+    rng = random.Random(16)
+    for _ in range(50):
+        code, err = interrupt_combine(folder, study, folder / "out.nc", rng.uniform(0, 0.6))
+        check_combine_interrupt(code, err, folder / "out.nc", packs)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_during_start_up_prints_one_line(tmp_path, sig):
+    """Ctrl-C or SIGTERM while the command starts and plans (importing, reading the
+    study): one line, exit 128 + the signal, no traceback."""
+    study = write_study(tmp_path, packs=1, height=0.03, settle=0.05)
+    rng = random.Random(int(sig))
+    for delay in [rng.uniform(0.15, 1.2) for _ in range(4)]:
+        proc = subprocess.Popen(cli("study", str(study), "-o", str(tmp_path / "s.nc")),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=terminal_sigint)
+        time.sleep(delay)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=TIMEOUT)
+        if proc.returncode == 0:              # it finished first
+            continue
+        assert proc.returncode == 128 + sig, err
+        assert "Traceback" not in err, err
+        assert len(lines_of(err)) == 1, err
+        assert lines_of(err)[0].startswith("pypack: interrupted"), err
+        assert not (tmp_path / "s.nc.lock").exists()
