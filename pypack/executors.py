@@ -1,5 +1,5 @@
-"""Executors of study tasks: in this process, a pool of local worker processes, or a
-Dask cluster.
+"""Executors of study tasks: in this process or a pool of local worker processes (a Dask
+cluster: :mod:`pypack.dask_executor`, on the same tasks, outcomes and stop request).
 
 Every executor runs :func:`make_pack` for each task and hands the finished pack's dataset
 to the caller's ``deliver`` (which writes the part file): workers never write files and
@@ -20,7 +20,6 @@ import sys
 import threading
 import time
 import traceback
-import uuid
 import warnings
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -33,7 +32,6 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._version import __version__
 from .ensemble import pack_measures
 from .errors import PypackError, RunInterrupted
 from .generate import generate
@@ -43,18 +41,9 @@ Deliver = Callable[["Task", xr.Dataset], None]
 Log = Callable[[str], None]
 #: How often (s) the parent looks at the stop request and a worker at its parent.
 POLL = 0.2
-#: Times a Dask task that ends lost or cancelled (not finished, not failed) is submitted
-#: again before it counts as failed.
-DASK_RESUBMITS = 2
-#: How long a Dask client tries to reach its scheduler.
-CONNECT_TIMEOUT = "30s"
 #: The signals that stop a run as one Ctrl-C does: what a terminal (INT, HUP), a batch
 #: system, systemd or `timeout` (TERM) sends.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
-class SchedulerLost(PypackError):
-    """The Dask scheduler of a study went away (its address in the message)."""
 
 
 @dataclass(frozen=True)
@@ -136,7 +125,7 @@ def make_pack(task: Task, should_stop: Callable[[], bool] | None = None) -> xr.D
     return ds
 
 
-def _attempt(task: Task, should_stop: Callable[[], bool]) -> tuple[str, Any, list[str]]:
+def attempt(task: Task, should_stop: Callable[[], bool]) -> tuple[str, Any, list[str]]:
     """(kind, payload, warnings): ("done", dataset), ("interrupted", None), ("failed",
     message) or ("error", text), with the messages of the warnings the pack raised."""
     with warnings.catch_warnings(record=True) as caught:     # the caller's filters apply
@@ -182,7 +171,7 @@ def interrupts(stop: Stop) -> Iterator[Stop]:
             signal.signal(sig, old)
 
 
-def _stopping(running: int | None) -> str:
+def stopping_message(running: int | None) -> str:
     what = ("no pack is running" if running == 0 else
             f"{'the' if running is None else running} running pack"
             f"{'' if running == 1 else 's'} stop{'s' if running == 1 else ''} at the next "
@@ -198,8 +187,8 @@ def run_serial(tasks: list[Task], stop: Stop, deliver: Deliver, log: Log) -> Out
     for task in tasks:
         if stop.requested:
             break
-        kind, payload, notes = _attempt(task, lambda: stop.requested)
-        _take(out, deliver, task, kind, payload, "in this process", notes, log)
+        kind, payload, notes = attempt(task, lambda: stop.requested)
+        take_outcome(out, deliver, task, kind, payload, "in this process", notes, log)
     if stop.requested:
         log("interrupt: the running pack stopped at its stage boundary; no new pack starts")
     return out
@@ -243,7 +232,7 @@ def worker_main(conn: Connection, parent: int) -> None:
         if msg is None:
             return
         if isinstance(msg, Task):
-            conn.send(_attempt(msg, conn.poll))
+            conn.send(attempt(msg, conn.poll))
 
 
 @dataclass
@@ -319,7 +308,7 @@ def run_pool(tasks: list[Task], workers: int, retries: int, stop: Stop, deliver:
         task, w.task = w.task, None
         if task is None:
             return
-        _take(out, deliver, task, kind, payload, "in its worker", notes or [], log)
+        take_outcome(out, deliver, task, kind, payload, "in its worker", notes or [], log)
 
     def died(w: _Worker) -> None:
         nonlocal start_failures
@@ -359,7 +348,7 @@ def run_pool(tasks: list[Task], workers: int, retries: int, stop: Stop, deliver:
                 stop.told = True
                 queue.clear()
                 busy = [w for w in pool if w.task is not None]
-                log(_stopping(len(busy)))
+                log(stopping_message(len(busy)))
                 for w in busy:
                     try:
                         w.conn.send("stop")
@@ -398,121 +387,7 @@ def run_pool(tasks: list[Task], workers: int, retries: int, stop: Stop, deliver:
     return out
 
 
-# --- Dask ----------------------------------------------------------------------------
-
-def _pack_version(ds: xr.Dataset) -> str:
-    """The pypack version that generated the pack dataset ``ds``."""
-    try:
-        return str(json.loads(ds.attrs["info_json"]).get("version", "?"))
-    except (KeyError, TypeError, ValueError):
-        return "?"
-
-
-def dask_task(task: Task, stop_event: str) -> tuple[str, Any, list[str]]:
-    """The task as a Dask worker runs it: its outcome (see :func:`_attempt`) goes back to
-    the client; ``stop_event`` names a ``distributed.Event`` set on the first Ctrl-C."""
-    from distributed import Event
-
-    event = Event(stop_event)
-    last = [0.0, False]
-
-    def should_stop() -> bool:            # ask the scheduler at most every POLL seconds
-        now = time.monotonic()
-        if now - last[0] >= POLL:
-            try:
-                last[1] = bool(event.is_set())
-            except Exception:             # no answer: keep going
-                last[1] = False
-            last[0] = now
-        return bool(last[1])
-
-    if should_stop():
-        return "interrupted", None, []
-    return _attempt(task, should_stop)
-
-
-def run_dask(tasks: list[Task], scheduler: Any, stop: Stop, deliver: Deliver,
-             log: Log) -> Outcome:
-    """Run the tasks on the Dask cluster ``scheduler`` (an address or a Client). A task
-    whose worker dies is run again by the scheduler (``distributed.scheduler.allowed-
-    failures`` times, default 3), then fails with KilledWorker and is counted failed."""
-    from distributed import Client, Event, KilledWorker
-    from distributed import wait as dask_wait
-
-    own = not isinstance(scheduler, Client)
-    try:
-        client = Client(scheduler, timeout=CONNECT_TIMEOUT) if own else scheduler
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise PypackError(f"cannot reach the Dask scheduler at {scheduler!r} within "
-                          f"{CONNECT_TIMEOUT}: {exc}") from None
-    out = Outcome()
-    name = f"pypack-stop-{uuid.uuid4().hex}"
-    futures: dict[Any, Task] = {}
-    resubmits: dict[str, int] = {}
-    try:
-        event = Event(name, client=client)
-        for t in tasks:
-            futures[client.submit(dask_task, t, name, pure=False,
-                                  key=f"pypack-{t.name}-{uuid.uuid4().hex}")] = t
-        pending = set(futures)
-        while pending:
-            if stop.presses > 1:
-                raise KeyboardInterrupt
-            if stop.requested and not stop.told:
-                stop.told = True
-                log(_stopping(None))
-                event.set()
-            try:
-                done, pending = dask_wait(pending, timeout=POLL, return_when="FIRST_COMPLETED")
-            except TimeoutError:
-                continue
-            for fut in done:
-                if stop.presses > 1:
-                    raise KeyboardInterrupt
-                task = futures[fut]
-                if fut.status == "error":
-                    exc = fut.exception()
-                    if isinstance(exc, KilledWorker):
-                        out.failures.append(f"{task.name}: its worker died too often "
-                                            f"({exc})")
-                        continue
-                    raise PypackError(f"pack {task.name} failed on its Dask worker: "
-                                      f"{type(exc).__name__}: {exc} (is pypack "
-                                      f"{__version__} installed there?)") from exc
-                if fut.status != "finished":
-                    # Lost or cancelled by the cluster (e.g. its worker was killed while
-                    # the result moved): submit it again, then count it failed; never drop
-                    # it silently (the study would end with the pack missing).
-                    again = resubmits[task.name] = resubmits.get(task.name, 0) + 1
-                    if again <= DASK_RESUBMITS:
-                        log(f"pack {task.name}: its Dask task ended {fut.status}; "
-                            f"submitting it again ({again} of {DASK_RESUBMITS})")
-                        new = client.submit(dask_task, task, name, pure=False,
-                                            key=f"pypack-{task.name}-{uuid.uuid4().hex}")
-                        futures[new] = task
-                        pending.add(new)
-                    else:
-                        out.failures.append(f"{task.name}: its Dask task ended "
-                                            f"{fut.status} {again} times")
-                    continue
-                kind, payload, notes = fut.result()
-                if kind == "done" and (v := _pack_version(payload)) != __version__:
-                    out.failures.append(f"{task.name}: its Dask worker runs pypack {v}, this "
-                                        f"client {__version__}; install the same version on "
-                                        "every machine")
-                else:
-                    _take(out, deliver, task, kind, payload, "on its Dask worker", notes, log)
-                fut.release()
-    except BaseException:
-        client.cancel(list(futures), force=True)
-        raise
-    finally:
-        if own:
-            client.close(timeout=10)
-    return out
-
-
-def _take(out: Any, deliver: Any, task: Task, kind: str, payload: Any, where: str,
+def take_outcome(out: Any, deliver: Any, task: Task, kind: str, payload: Any, where: str,
           notes: list[str], log: Log) -> None:
     """Take one task's outcome: its warnings are logged, one line each naming the pack
     and its cell; a finished pack is delivered, a failed one counted, and an unexpected

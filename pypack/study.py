@@ -21,12 +21,14 @@ Pack ``k`` of the cell with sweep indices ``(i, j, ...)`` draws its random numbe
 order, the worker or the executor it ran on.
 
 The modules of a study: :mod:`pypack.parts` (part files, fingerprints, checks, the
-lock), :mod:`pypack.executors` (serial, local pool, Dask; interrupts and retries),
+lock), :mod:`pypack.executors` (serial, local pool; interrupts and retries),
+:mod:`pypack.dask_executor` (a Dask cluster),
 :mod:`pypack.ensemble` (measures, the combined dataset).
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import os
@@ -43,18 +45,10 @@ import numpy as np
 import psutil
 import xarray as xr
 
+from .dask_executor import SchedulerLost, run_dask
 from .ensemble import PACK_SCALARS, cell_pack, check_storable, combine, pack_measures, summary
 from .errors import ParameterError, PypackError, RunInterrupted
-from .executors import (
-    Outcome,
-    SchedulerLost,
-    Stop,
-    Task,
-    interrupts,
-    run_dask,
-    run_pool,
-    run_serial,
-)
+from .executors import Outcome, Stop, Task, interrupts, run_pool, run_serial
 from .fast import fast_scene
 from .io import open_pypack_dataset, write_dataset
 from .parts import TMP_SUFFIX, StudyLock, check_part, fingerprint, parts_dir, write_part
@@ -405,13 +399,11 @@ class _Run:
         if self.log is not None:
             self.log(message)
             return
-        try:
+        with contextlib.suppress(OSError):     # a closed terminal: the study goes on
             if self.bar is not None:
                 self.bar.write(f"pypack: {message}", file=sys.stderr)
             else:
                 print(f"pypack: {message}", file=sys.stderr, flush=True)
-        except OSError:           # a closed terminal (SIGHUP): the study goes on stopping
-            pass
 
     def stopped(self, how: str) -> RunInterrupted:
         return RunInterrupted(
@@ -440,8 +432,9 @@ class _Run:
             write_part(ds, task.part, fingerprint(task.scene_toml, task.seed, task.spawn_key))
             self.done.add(task.name)
         if self.bar is not None:
-            self.bar.update(1)
-            self.bar.set_postfix_str(f"last phi = {float(ds['phi'].values):.4f}")
+            with contextlib.suppress(OSError):     # a closed terminal: the study goes on
+                self.bar.update(1)
+                self.bar.set_postfix_str(f"last phi = {float(ds['phi'].values):.4f}")
 
     def execute(self, todo: list[Task], workers: int, scheduler: Any, retries: int) -> None:
         if self.stop.requested:
@@ -456,7 +449,8 @@ class _Run:
                               f"{self.command}") from None
         finally:
             if self.bar is not None:
-                self.bar.close()
+                with contextlib.suppress(OSError):
+                    self.bar.close()
             self.bar = None
         if self.stop.requested:
             raise self.stopped(self.stop.how)

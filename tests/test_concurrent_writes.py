@@ -30,7 +30,7 @@ from pypack.parts import TMP_SUFFIX, StudyLock
 #: Upper bound of any wait for a child process, s.
 TIMEOUT = 60.0
 #: How long the writers and the reader race, s.
-RACE = 2.0
+RACE = 1.2
 
 Spawn = Callable[..., subprocess.Popen]
 

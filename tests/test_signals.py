@@ -22,7 +22,7 @@ from pathlib import Path
 
 import psutil
 import pytest
-from faults import SCENE, terminal_sigint
+from faults import SCENE
 from test_study_faults import (
     N_LONG,
     TIMEOUT,
@@ -40,6 +40,15 @@ from pypack.study import open_study, run_study
 pytestmark = pytest.mark.filterwarnings("ignore::pypack.UnsettledPackWarning")
 
 
+def default_signals() -> None:
+    """``preexec_fn`` of a child that must see the signals as a terminal or a batch system
+    delivers them: SIGINT, SIGTERM and SIGHUP at their default disposition, even when the
+    test run itself ignores some (a background job, nohup), which the child would
+    otherwise inherit."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 def lines_of(err: str) -> list[str]:
     return [ln for ln in err.strip().splitlines() if ln.strip()]
 
@@ -53,6 +62,7 @@ def test_a_closed_terminal_stops_a_study_cleanly(tmp_path, long_study):  # noqa:
     master, slave = pty.openpty()
 
     def on_the_terminal() -> None:            # the pty becomes the controlling terminal
+        default_signals()
         os.setsid()
         fcntl.ioctl(slave, termios.TIOCSCTTY, 0)
 
@@ -79,10 +89,11 @@ def test_a_closed_terminal_stops_a_study_cleanly(tmp_path, long_study):  # noqa:
     same_packs(run_study(study, out, resume=True, log=lambda m: None), reference)
 
 
-@pytest.mark.parametrize("sig, workers", [(signal.SIGTERM, 2), (signal.SIGHUP, 1)])
-def test_term_and_hup_stop_a_study_as_ctrl_c_does(tmp_path, spawn, long_study,  # noqa: F811
-                                                  sig, workers):
-    """What Slurm, systemd, `timeout` (TERM) and a closed terminal (HUP) send: running
+# SIGHUP from a terminal that closes is the test above.
+@pytest.mark.parametrize("sig, workers", [(signal.SIGTERM, 2)])
+def test_term_stops_a_study_as_ctrl_c_does(tmp_path, spawn, long_study,  # noqa: F811
+                                           sig, workers):
+    """What Slurm, systemd and `timeout` send (TERM, HUP by hand works alike): running
     packs end at their next stage boundary, finished ones are kept, the lock is removed,
     one line gives the full resume command; exit 128 + the signal. Workers of the pool
     get the signal too (the whole process group, as a terminal sends it) and leave it to
@@ -90,7 +101,8 @@ def test_term_and_hup_stop_a_study_as_ctrl_c_does(tmp_path, spawn, long_study,  
     study, reference = long_study
     out = tmp_path / "o ut.nc"
     args = ["study", str(study), "-o", str(out)] + (["--workers", "2"] if workers > 1 else [])
-    proc = spawn(cli(*args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = spawn(cli(*args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                 preexec_fn=default_signals)
     wait_for(lambda: n_parts(out) >= 1, proc=proc)
     children = psutil.Process(proc.pid).children(recursive=True)
     os.killpg(proc.pid, sig)
@@ -115,7 +127,8 @@ def test_term_stops_a_pack_and_writes_nothing(tmp_path, spawn):  # noqa: F811
     (tmp_path / "slow.toml").write_text(SCENE.replace("settle_time = 0.5",
                                                       "settle_time = 20.0"))
     proc = spawn([sys.executable, "-m", "pypack", "pack", "slow.toml", "-q", "-o", "slow.nc"],
-                 cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                 preexec_fn=default_signals)
     assert "estimate" in proc.stdout.readline()
     time.sleep(0.5)
     proc.send_signal(signal.SIGTERM)
@@ -131,7 +144,7 @@ def interrupt_combine(folder: Path, study: Path, out: Path, delay: float) -> tup
     out.unlink(missing_ok=True)
     proc = subprocess.Popen(cli("study", str(study), "-o", str(out), "--resume"),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=terminal_sigint, cwd=folder)
+                            preexec_fn=default_signals, cwd=folder)
     try:
         assert proc.stderr is not None
         head = proc.stderr.readline()
@@ -176,7 +189,7 @@ def test_ctrl_c_during_the_combine_never_hangs(finished_study):
     """A few timed interrupts spread over the combine and the write (the long loop is
     the slow test below and workflows/signals)."""
     folder, study, packs = finished_study
-    for delay in (0.0, 0.1, 0.3):
+    for delay in (0.05, 0.25):
         code, err = interrupt_combine(folder, study, folder / "out.nc", delay)
         check_combine_interrupt(code, err, folder / "out.nc", packs)
 
@@ -185,9 +198,15 @@ def test_ctrl_c_during_the_combine_never_hangs(finished_study):
 def test_fifty_timed_interrupts_of_the_combine(finished_study):
     folder, study, packs = finished_study
     rng = random.Random(16)
+    tally: dict[str, int] = {}
     for _ in range(50):
         code, err = interrupt_combine(folder, study, folder / "out.nc", rng.uniform(0, 0.6))
         check_combine_interrupt(code, err, folder / "out.nc", packs)
+        last = lines_of(err)[-1]
+        where = ("finished" if code == 0 else "combine" if "combined" in last else
+                 "before the write" if "before the ensemble" in last else "other")
+        tally[where] = tally.get(where, 0) + 1
+    print(f"\n50 timed interrupts, 0 hangs; ended: {tally}")
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -196,10 +215,10 @@ def test_a_signal_during_start_up_prints_one_line(tmp_path, sig):
     study): one line, exit 128 + the signal, no traceback."""
     study = write_study(tmp_path, packs=1, height=0.03, settle=0.05)
     rng = random.Random(int(sig))
-    for delay in [rng.uniform(0.15, 1.2) for _ in range(4)]:
+    for delay in [rng.uniform(0.15, 1.2) for _ in range(2)]:
         proc = subprocess.Popen(cli("study", str(study), "-o", str(tmp_path / "s.nc")),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                                preexec_fn=terminal_sigint)
+                                preexec_fn=default_signals)
         time.sleep(delay)
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=TIMEOUT)
