@@ -1,7 +1,12 @@
-"""Shared scene builders for the tests."""
+"""Shared scene builders and the process fixture of the tests."""
 
 from __future__ import annotations
 
+import contextlib
+import os
+import signal
+import subprocess
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
@@ -30,3 +35,29 @@ def scene2d() -> pypack.Scene:
 @pytest.fixture
 def scene3d() -> pypack.Scene:
     return small_scene(3)
+
+
+@pytest.fixture
+def spawn() -> Iterator[Callable[..., subprocess.Popen]]:
+    """Start processes (``subprocess.Popen`` arguments), each in a session of its own; on
+    teardown kill each process group that is still running, reap it and close its
+    pipes."""
+    procs: list[subprocess.Popen] = []
+
+    def start(cmd: list[str], **kw: Any) -> subprocess.Popen:
+        proc = subprocess.Popen(cmd, start_new_session=True, **kw)
+        procs.append(proc)
+        return proc
+
+    try:
+        yield start
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=60)
+            for pipe in (proc.stdin, proc.stdout, proc.stderr):
+                if pipe is not None:
+                    with contextlib.suppress(OSError):
+                        pipe.close()

@@ -4,7 +4,6 @@ by another process (alive, then killed) and two ``pypack pack -o`` runs on one f
 
 from __future__ import annotations
 
-import contextlib
 import inspect
 import json
 import os
@@ -13,7 +12,7 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -35,33 +34,9 @@ RACE = 1.2
 Spawn = Callable[..., subprocess.Popen]
 
 
-@pytest.fixture
-def spawn() -> Iterator[Spawn]:
-    """Start processes (text pipes for stdin, stdout and stderr), each in a new process
-    group; on teardown kill each group that is still running and reap it."""
-    procs: list[subprocess.Popen] = []
-
-    def start(cmd: list[str], **kw: object) -> subprocess.Popen:
-        kw = {"stdin": subprocess.PIPE, "stdout": subprocess.PIPE,
-              "stderr": subprocess.PIPE, "text": True, **kw}
-        proc = subprocess.Popen(cmd, start_new_session=True, **kw)
-        procs.append(proc)
-        return proc
-
-    try:
-        yield start
-    finally:
-        for proc in procs:
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-            proc.wait(timeout=TIMEOUT)
-            for pipe in (proc.stdin, proc.stdout, proc.stderr):
-                if pipe is not None:
-                    with contextlib.suppress(OSError):
-                        pipe.close()
+#: Text pipes for a child's stdin, stdout and stderr.
+PIPED = {"stdin": subprocess.PIPE, "stdout": subprocess.PIPE, "stderr": subprocess.PIPE,
+         "text": True}
 
 
 def python(code: str, *args: str | os.PathLike[str]) -> list[str]:
@@ -176,8 +151,9 @@ def test_racing_writers_and_a_reader_never_fail_nor_see_a_torn_file(
     a, b = two_packs
     race = tmp_path / "race.nc"
     pypack.Pack.from_netcdf(a).to_netcdf(race)
-    procs = [spawn(python(WRITER, a, race, RACE)), spawn(python(WRITER, b, race, RACE)),
-             spawn(python(READER, a, b, race, RACE))]
+    procs = [spawn(python(WRITER, a, race, RACE), **PIPED),
+             spawn(python(WRITER, b, race, RACE), **PIPED),
+             spawn(python(READER, a, b, race, RACE), **PIPED)]
     for proc in procs:
         expect_line(proc, "ready")
     for proc in procs:
@@ -220,7 +196,7 @@ def test_a_writer_killed_mid_write_leaves_the_old_file_and_only_its_temporary_fi
     old = pypack.Pack.from_netcdf(a)
     old.to_netcdf(race)
     inode = race.stat().st_ino
-    proc = spawn(python(KILLED, a, race))
+    proc = spawn(python(KILLED, a, race), **PIPED)
     expect_line(proc, "writing")
 
     def temps() -> list[Path]:
@@ -267,7 +243,7 @@ with OutputLock(sys.argv[1], print, command="pypack pack"):
 def test_a_lock_is_refused_while_its_holder_runs_and_taken_over_once_it_is_killed(
         tmp_path: Path, spawn: Spawn) -> None:
     out = tmp_path / "out.nc"
-    proc = spawn(python(HOLDER, out))
+    proc = spawn(python(HOLDER, out), **PIPED)
     expect_line(proc, "locked")
     record = json.loads(lock_path(out).read_text())
     assert record["command"] == "pypack pack" and record["pid"] == proc.pid
@@ -341,9 +317,9 @@ def test_a_second_pypack_pack_on_the_same_output_is_refused(tmp_path: Path,
     (tmp_path / "tall.toml").write_text(tall)
     (tmp_path / "scene.toml").write_text(SCENE)
     out = tmp_path / "same.nc"
-    first = spawn([*PYPACK, "pack", "tall.toml", "-o", "same.nc", "-q"], cwd=tmp_path)
+    first = spawn([*PYPACK, "pack", "tall.toml", "-o", "same.nc", "-q"], cwd=tmp_path, **PIPED)
     wait_for(lambda: lock_path(out).exists(), proc=first)
-    second = spawn([*PYPACK, "pack", "scene.toml", "-o", "same.nc", "-q"], cwd=tmp_path)
+    second = spawn([*PYPACK, "pack", "scene.toml", "-o", "same.nc", "-q"], cwd=tmp_path, **PIPED)
     out2, err2 = second.communicate(timeout=TIMEOUT)
     assert first.poll() is None, "the first run ended before the second one asked for the lock"
     line = one_error(subprocess.CompletedProcess(second.args, second.returncode, out2, err2))

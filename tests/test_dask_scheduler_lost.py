@@ -27,7 +27,6 @@ from test_study_faults import (
     long_study,  # noqa: F401 - a fixture
     n_parts,
     same_packs,
-    spawn,  # noqa: F401 - a fixture
     wait_for,
 )
 

@@ -30,12 +30,12 @@ from test_study_faults import (
     long_study,  # noqa: F401 - a fixture
     n_parts,
     same_packs,
-    spawn,  # noqa: F401 - a fixture
     wait_for,
     write_study,
 )
 
-from pypack.study import open_study, run_study
+from pypack.parts import check_part, fingerprint
+from pypack.study import Study, open_study, plan, run_study
 
 pytestmark = pytest.mark.filterwarnings("ignore::pypack.UnsettledPackWarning")
 
@@ -86,7 +86,10 @@ def test_a_closed_terminal_stops_a_study_cleanly(tmp_path, long_study):  # noqa:
     done = n_parts(out)
     assert 1 <= done < N_LONG and not out.exists()
     assert not out.with_name(out.name + ".lock").exists()
-    same_packs(run_study(study, out, resume=True, log=lambda m: None), reference)
+    # Every part kept is sound and current (the resume itself: the SIGTERM test below).
+    states = [check_part(t.part, fingerprint(t.scene_toml, t.seed, t.spawn_key)).state
+              for t in plan(Study.from_toml(study), out)]
+    assert sorted(states) == ["missing"] * (N_LONG - done) + ["ok"] * done
 
 
 # SIGHUP from a terminal that closes is the test above.

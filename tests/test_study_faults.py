@@ -209,28 +209,6 @@ def n_parts(out: Path) -> int:
     return len(list(out.with_name(out.name + ".parts").glob("*.nc")))
 
 
-@pytest.fixture
-def spawn() -> Iterator[Callable[..., subprocess.Popen]]:
-    """Start processes in their own session; on teardown kill each group that remains."""
-    procs: list[subprocess.Popen] = []
-
-    def start(cmd: list[str], **kw) -> subprocess.Popen:
-        proc = subprocess.Popen(cmd, start_new_session=True, **kw)
-        procs.append(proc)
-        return proc
-
-    try:
-        yield start
-    finally:
-        for proc in procs:
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-            proc.wait(timeout=30)
-
-
 def cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "pypack.cli", *args]
 
