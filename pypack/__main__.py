@@ -1,7 +1,6 @@
 """``python -m pypack``: the ``pypack`` command."""
 
-import sys
 
-from .cli import main
+from .cli import entry
 
-sys.exit(main())
+entry()

@@ -417,5 +417,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                              EXIT_ERROR)
 
 
+def entry() -> NoReturn:
+    """The ``pypack`` program: :func:`main`, then exit with its status. Once the command
+    has finished, a late Ctrl-C, SIGTERM or SIGHUP (while the interpreter shuts down,
+    after Python has put the default actions back) would kill the process by the signal
+    and hide a finished run's status; they are ignored from then on."""
+    status = EXIT_INTERRUPTED
+
+    def finished() -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, signal.SIG_IGN)
+
+    try:
+        status = main()
+        finished()
+    except KeyboardInterrupt:     # in the instant between the two: main's status stands
+        finished()
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

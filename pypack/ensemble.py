@@ -147,7 +147,11 @@ def check_storable(study: Study) -> None:
     ds = xr.Dataset({"scene_toml": (sweep_dims, text),
                      "phi": ([*sweep_dims, "pack"], np.zeros((*study.shape, study.packs)))},
                     coords=coords)
-    with tempfile.TemporaryDirectory(prefix="pypack-check-") as folder:
+    try:
+        scratch = tempfile.TemporaryDirectory(prefix="pypack-check-")
+    except OSError:               # no scratch space: the final write will tell
+        return
+    with scratch as folder:
         try:
             ds.to_netcdf(Path(folder) / "coords.nc", engine="netcdf4")
         except (TypeError, ValueError, OverflowError, RuntimeError) as exc:
@@ -163,13 +167,13 @@ def combine(study: Study, tasks: list[Task], *,
     never used, and the scene it records must be its cell's scene. ``should_stop`` is
     asked between two parts; when it returns True the combine ends with
     :class:`~pypack.errors.RunInterrupted` (no netCDF call is ever interrupted)."""
-    cells = {c.index: c for c in study.cells()}
+    by_index = {c.index: c for c in study.cells()}
     parts = []
     for t in tasks:
         if should_stop is not None and should_stop():
             raise RunInterrupted("the combine was stopped on request")
         part = read_part(t.part, fingerprint(t.scene_toml, t.seed, t.spawn_key))
-        cell = cells.get(tuple(t.cell_index))
+        cell = by_index.get(tuple(t.cell_index))
         expected = None if cell is None else cell.scene.to_toml()
         if expected is None or t.scene_toml != expected or \
                 part.attrs.get("scene_toml") != expected:
@@ -221,7 +225,7 @@ def combine(study: Study, tasks: list[Task], *,
                                _pad((p["layer_wall_time"].values for p in parts), l_max,
                                     np.nan).reshape(*shape, l_max),
                                {"units": "s", "long_name": "wall-clock time of each layer"})
-    cells = list(cells.values())
+    cells = list(by_index.values())
     scene_text = np.array([c.scene.to_toml() for c in cells], dtype=object)
     sweep_dims = [s.name for s in study.sweeps]
     data["scene_toml"] = (sweep_dims, scene_text.reshape(study.shape),

@@ -163,9 +163,9 @@ def interrupt_combine(folder: Path, study: Path, out: Path, delay: float) -> tup
 
 
 def check_combine_interrupt(code: int, err: str, out: Path, packs: int) -> None:
-    """Exit 0 (the signal came during the final write, which is finished) or 130 with
-    one line; either way the parts are kept, the lock is gone, and an ensemble file, if
-    there is one, is whole."""
+    """Exit 0 (the signal came during the final write, which is finished, or once the
+    command had finished) or 130 with one line; either way the parts are kept, the lock
+    is gone, and an ensemble file, if there is one, is whole."""
     assert "Traceback" not in err, err
     assert not out.with_name(out.name + ".lock").exists()
     assert n_parts(out) == packs
