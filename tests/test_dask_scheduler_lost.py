@@ -32,6 +32,7 @@ from test_study_faults import (
 
 from pypack.dask_executor import SchedulerLost, run_dask
 from pypack.executors import Stop
+from pypack.parts import check_part, fingerprint
 from pypack.study import Study, plan, run_study
 
 pytestmark = pytest.mark.filterwarnings("ignore::pypack.UnsettledPackWarning")
@@ -107,7 +108,7 @@ def cluster(tmp_path) -> Iterator[Cluster]:
 @pytest.mark.parametrize("sig", [signal.SIGKILL], ids=["SIGKILL"])
 def test_lost_scheduler_ends_the_study_in_one_line(tmp_path, spawn, cluster,  # noqa: F811
                                                    long_study, sig):  # noqa: F811
-    study, reference = long_study
+    study, _ = long_study
     out = tmp_path / "out.nc"
     proc = spawn(cli("study", str(study), "-o", str(out), "--scheduler", cluster.address),
                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -134,11 +135,11 @@ def test_lost_scheduler_ends_the_study_in_one_line(tmp_path, spawn, cluster,  # 
          "--resume"]), last
     assert not (tmp_path / "out.nc.lock").exists()
     assert took < NOTICED, f"the study ended {took:.1f} s after the scheduler"
-    messages: list[str] = []
-    same_packs(run_study(study, out, resume=True, log=messages.append), reference)
-    assert any(f"resume: {done} of {N_LONG} packs are finished and current" in m
-               for m in messages), messages
-    assert not (tmp_path / "out.nc.lock").exists()
+    # Every part kept is sound and current, so a resume (local or on a cluster) runs
+    # exactly the rest (resumes after a stop: tests/test_signals.py, test_study_faults.py).
+    states = [check_part(t.part, fingerprint(t.scene_toml, t.seed, t.spawn_key)).state
+              for t in plan(Study.from_toml(study), out)]
+    assert sorted(states) == ["missing"] * (N_LONG - done) + ["ok"] * done
 
 
 def test_scheduler_gone_before_the_first_submit(tmp_path, cluster, long_study):  # noqa: F811

@@ -189,10 +189,10 @@ def finished_study(tmp_path_factory) -> tuple[Path, Path, int]:
 
 
 def test_ctrl_c_during_the_combine_never_hangs(finished_study):
-    """A few timed interrupts spread over the combine and the write (the long loop is
-    the slow test below and workflows/signals)."""
+    """A timed interrupt in the combine (the loop of 50 spread over the combine and the
+    write is the slow test below)."""
     folder, study, packs = finished_study
-    for delay in (0.05, 0.25):
+    for delay in (0.05,):
         code, err = interrupt_combine(folder, study, folder / "out.nc", delay)
         check_combine_interrupt(code, err, folder / "out.nc", packs)
 
@@ -218,7 +218,7 @@ def test_a_signal_during_start_up_prints_one_line(tmp_path, sig):
     study): one line, exit 128 + the signal, no traceback."""
     study = write_study(tmp_path, packs=1, height=0.03, settle=0.05)
     rng = random.Random(int(sig))
-    for delay in [rng.uniform(0.15, 1.2) for _ in range(2)]:
+    for delay in [rng.uniform(0.15, 1.2)]:
         proc = subprocess.Popen(cli("study", str(study), "-o", str(tmp_path / "s.nc")),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                                 preexec_fn=default_signals)

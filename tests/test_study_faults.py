@@ -311,8 +311,13 @@ def test_interrupted_cli_study_resumes_to_the_same_dataset(tmp_path, spawn, long
     else:
         err = "\n".join(lines)
         assert proc.returncode == 130, err
-        assert lines[-1].startswith("pypack: " + ("interrupted" if how == "SIGINT once" else
-                                                  "stopped at once")), err
+        if how == "SIGINT twice" and lines[-1].startswith("pypack: interrupted:"):
+            # The running pack reached its stage boundary (a stage takes 0.03-0.2 s) and
+            # the study had stopped before the second Ctrl-C came: the first one's
+            # ending, which is all there was left to stop (seen under load).
+            how = "SIGINT once (the second too late)"
+        assert lines[-1].startswith("pypack: " + ("stopped at once" if how == "SIGINT twice"
+                                                  else "interrupted")), err
         assert f"{done} of {N_LONG} packs are finished" in lines[-1]
         assert not (tmp_path / "out.nc.lock").exists()
     if how == "SIGINT once":
