@@ -10,8 +10,10 @@ how to resume a study, and exits with 128 + the signal's number (130, 143, 129).
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import dataclasses
+import os
 import signal
 import sys
 import tomllib
@@ -433,6 +435,16 @@ def entry() -> NoReturn:
         finished()
     except KeyboardInterrupt:     # in the instant between the two: main's status stands
         finished()
+    if status > EXIT_ERROR:
+        # A KeyboardInterrupt that went through code CPython ran with PyRun_* (as some
+        # imports do) marks it "unhandled" for good, even once caught, and the
+        # interpreter's shutdown then kills the process by SIGINT: the exit-time
+        # functions run here, and the status (128 + the signal) is the process's own.
+        atexit._run_exitfuncs()
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(status)
     sys.exit(status)
 
 

@@ -61,3 +61,17 @@ def spawn() -> Iterator[Callable[..., subprocess.Popen]]:
                 if pipe is not None:
                     with contextlib.suppress(OSError):
                         pipe.close()
+
+
+@pytest.fixture(scope="session")
+def long_study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Any]:
+    """The study file of test_study_faults.N_LONG packs of about half a second each (four
+    layers, stages of 0.03 to 0.2 s) and its uninterrupted result, made once for every
+    test that stops, kills or resumes a study."""
+    from test_study_faults import N_LONG, write_study
+
+    from pypack.study import run_study
+
+    folder = tmp_path_factory.mktemp("long")
+    path = write_study(folder, packs=N_LONG // 4, height=0.1, settle=1.0)
+    return path, run_study(path, folder / "reference.nc", log=lambda m: None)

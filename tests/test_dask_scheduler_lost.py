@@ -24,7 +24,6 @@ from test_study_faults import (
     N_LONG,
     TIMEOUT,
     cli,
-    long_study,  # noqa: F401 - a fixture
     n_parts,
     same_packs,
     wait_for,
@@ -106,8 +105,8 @@ def cluster(tmp_path) -> Iterator[Cluster]:
 
 # SIGTERM looks the same to the client (its connection breaks at once, as measured).
 @pytest.mark.parametrize("sig", [signal.SIGKILL], ids=["SIGKILL"])
-def test_lost_scheduler_ends_the_study_in_one_line(tmp_path, spawn, cluster,  # noqa: F811
-                                                   long_study, sig):  # noqa: F811
+def test_lost_scheduler_ends_the_study_in_one_line(tmp_path, spawn, cluster,
+                                                   long_study, sig):
     study, _ = long_study
     out = tmp_path / "out.nc"
     proc = spawn(cli("study", str(study), "-o", str(out), "--scheduler", cluster.address),
@@ -142,7 +141,7 @@ def test_lost_scheduler_ends_the_study_in_one_line(tmp_path, spawn, cluster,  # 
     assert sorted(states) == ["missing"] * (N_LONG - done) + ["ok"] * done
 
 
-def test_scheduler_gone_before_the_first_submit(tmp_path, cluster, long_study):  # noqa: F811
+def test_scheduler_gone_before_the_first_submit(tmp_path, cluster, long_study):
     """The client connected, then its scheduler died: the submits are only buffered (the
     client tries to reconnect for 30 s), and run_dask says at once that the scheduler
     is lost instead of waiting for them."""
@@ -170,7 +169,7 @@ def test_scheduler_gone_before_the_first_submit(tmp_path, cluster, long_study): 
 
 
 def test_task_cancelled_by_a_live_scheduler_is_submitted_again(tmp_path, cluster,
-                                                               long_study):  # noqa: F811
+                                                               long_study):
     """A task the scheduler cancels while it lives (here by a second client, through the
     scheduler) is submitted again, and the study completes to the same dataset."""
     from distributed import Client

@@ -27,9 +27,7 @@ from test_study_faults import (
     N_LONG,
     TIMEOUT,
     cli,
-    long_study,  # noqa: F401 - a fixture
     n_parts,
-    same_packs,
     wait_for,
     write_study,
 )
@@ -53,11 +51,11 @@ def lines_of(err: str) -> list[str]:
     return [ln for ln in err.strip().splitlines() if ln.strip()]
 
 
-def test_a_closed_terminal_stops_a_study_cleanly(tmp_path, long_study):  # noqa: F811
+def test_a_closed_terminal_stops_a_study_cleanly(tmp_path, long_study):
     """`pypack study` on a terminal that closes (the kernel sends SIGHUP to its
     foreground process group; what the study prints then goes nowhere): exit 129, the
     finished packs kept, the lock removed, no process left."""
-    study, reference = long_study
+    study, _ = long_study
     out = tmp_path / "out.nc"
     master, slave = pty.openpty()
 
@@ -86,7 +84,12 @@ def test_a_closed_terminal_stops_a_study_cleanly(tmp_path, long_study):  # noqa:
     done = n_parts(out)
     assert 1 <= done < N_LONG and not out.exists()
     assert not out.with_name(out.name + ".lock").exists()
-    # Every part kept is sound and current (the resume itself: the SIGTERM test below).
+    assert_kept(study, out, done)
+
+
+def assert_kept(study: Path, out: Path, done: int) -> None:
+    """Every part kept is sound and current, the others missing: a resume runs exactly
+    those (resumes after a stop: tests/test_study_faults.py)."""
     states = [check_part(t.part, fingerprint(t.scene_toml, t.seed, t.spawn_key)).state
               for t in plan(Study.from_toml(study), out)]
     assert sorted(states) == ["missing"] * (N_LONG - done) + ["ok"] * done
@@ -94,14 +97,14 @@ def test_a_closed_terminal_stops_a_study_cleanly(tmp_path, long_study):  # noqa:
 
 # SIGHUP from a terminal that closes is the test above.
 @pytest.mark.parametrize("sig, workers", [(signal.SIGTERM, 2)])
-def test_term_stops_a_study_as_ctrl_c_does(tmp_path, spawn, long_study,  # noqa: F811
+def test_term_stops_a_study_as_ctrl_c_does(tmp_path, spawn, long_study,
                                            sig, workers):
     """What Slurm, systemd and `timeout` send (TERM, HUP by hand works alike): running
     packs end at their next stage boundary, finished ones are kept, the lock is removed,
     one line gives the full resume command; exit 128 + the signal. Workers of the pool
     get the signal too (the whole process group, as a terminal sends it) and leave it to
     the parent."""
-    study, reference = long_study
+    study, _ = long_study
     out = tmp_path / "o ut.nc"
     args = ["study", str(study), "-o", str(out)] + (["--workers", "2"] if workers > 1 else [])
     proc = spawn(cli(*args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -123,10 +126,10 @@ def test_term_stops_a_study_as_ctrl_c_does(tmp_path, spawn, long_study,  # noqa:
                        *(["--workers", "2"] if workers > 1 else []), "--resume"]
     assert 1 <= done < N_LONG and not out.exists()
     assert not out.with_name(out.name + ".lock").exists()
-    same_packs(run_study(study, out, resume=True, log=lambda m: None), reference)
+    assert_kept(study, out, done)     # a resume then runs exactly the rest (as after Ctrl-C)
 
 
-def test_term_stops_a_pack_and_writes_nothing(tmp_path, spawn):  # noqa: F811
+def test_term_stops_a_pack_and_writes_nothing(tmp_path, spawn):
     (tmp_path / "slow.toml").write_text(SCENE.replace("settle_time = 0.5",
                                                       "settle_time = 20.0"))
     proc = spawn([sys.executable, "-m", "pypack", "pack", "slow.toml", "-q", "-o", "slow.nc"],

@@ -217,13 +217,7 @@ def cli(*args: str) -> list[str]:
 N_LONG = 8
 
 
-@pytest.fixture(scope="module")
-def long_study(tmp_path_factory) -> tuple[Path, xr.Dataset]:
-    """A study of N_LONG packs of about half a second (four layers, stages of 0.03 to
-    0.2 s), and its uninterrupted result."""
-    folder = tmp_path_factory.mktemp("long")
-    path = write_study(folder, packs=N_LONG // 4, height=0.1, settle=1.0)
-    return path, run_study(path, folder / "reference.nc", log=lambda m: None)
+# The fixture `long_study` (a study of N_LONG packs and its result) is in conftest.py.
 
 
 def test_second_study_on_the_same_output_is_refused(tmp_path, spawn, long_study):
