@@ -67,8 +67,10 @@ def _cmd_pack(args: argparse.Namespace) -> int:
         check_output(args.plot, inputs=[args.scene])
     with contextlib.ExitStack() as held:
         if args.output:           # a second writer of the same file is refused
+            from .io import remove_stale_temps
             from .locks import OutputLock
             held.enter_context(OutputLock(args.output, _log, command="pypack pack"))
+            remove_stale_temps(args.output)        # what a killed run left beside it
         return _run_pack(args, scene)
 
 
@@ -99,11 +101,18 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
           f"({info['particle_steps'] / max(info['wall_time_s'], 1e-12) / 1e6:.2f} M "
           "particle-steps/s)")
     if args.output:
-        pack.to_netcdf(args.output)
+        # A signal waits for the end of the write: it never raises inside netCDF I/O.
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _StopSignals.ALL)
+        try:
+            pack.to_netcdf(args.output)
+            args.written.append(args.output)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         print(f"wrote {args.output}")
     if args.plot:
         from .plot import save_pack_figure
         save_pack_figure(pack, args.plot, color_by=args.color_by)
+        args.written.append(args.plot)
         print(f"wrote {args.plot}")
     return 0
 
@@ -348,6 +357,7 @@ class _StopSignals:
     signal ignored from the start (e.g. SIGHUP under nohup) stays ignored."""
 
     SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+    ALL = (signal.SIGINT, *SIGNALS)
 
     def __init__(self) -> None:
         self.signum = signal.SIGINT
@@ -376,8 +386,7 @@ class _StopSignals:
 def _interrupted(args: argparse.Namespace, signum: int) -> str:
     """The one line of a command stopped by a signal outside a study's own handling
     (start-up, planning, a pack): what is kept and how to go on."""
-    how = ("interrupted" if signum == signal.SIGINT else
-           f"interrupted by {signal.Signals(signum).name}")
+    how = _how(signum)
     if args.command == "study":
         from .resume import resume_command
 
@@ -386,8 +395,15 @@ def _interrupted(args: argparse.Namespace, signum: int) -> str:
                                  fast=args.fast)
         return f"{how}; finished packs are kept, resume with: {command}"
     if args.command == "pack":
-        return f"{how}; nothing was written"
+        written = getattr(args, "written", [])
+        return f"{how}; " + (f"{' and '.join(written)} written" if written else
+                             "nothing was written")
     return how
+
+
+def _how(signum: int) -> str:
+    return ("interrupted" if signum == signal.SIGINT else
+            f"interrupted by {signal.Signals(signum).name}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -398,7 +414,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             args = build_parser().parse_args(argv)
         except KeyboardInterrupt:
-            return _fail(None, False, "pypack: interrupted", 128 + signals.signum)
+            return _fail(None, False, f"pypack: {_how(signals.signum)}", 128 + signals.signum)
+        args.written = []             # the files a command has finished, for its messages
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
             try:

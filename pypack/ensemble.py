@@ -136,27 +136,21 @@ def _coordinates(study: Study) -> dict[str, Any]:
 
 
 def check_storable(study: Study) -> None:
-    """Write the study's coordinates and cell scenes to a scratch netCDF file, as the
-    ensemble will store them, so that a value that cannot be stored is refused before
-    the first pack runs (ParameterError naming the sweep)."""
-    import tempfile
+    """Encode the study's coordinates and cell scenes as the ensemble will store them
+    (xarray's CF encoding, in memory: no file, no netCDF call), so that a value that
+    cannot be stored is refused before the first pack runs (ParameterError naming the
+    sweep)."""
+    from xarray.conventions import encode_cf_variable
 
-    coords = _coordinates(study)
-    sweep_dims = [s.name for s in study.sweeps]
-    text = np.full(study.shape, "scene", dtype=object)
-    ds = xr.Dataset({"scene_toml": (sweep_dims, text),
-                     "phi": ([*sweep_dims, "pack"], np.zeros((*study.shape, study.packs)))},
-                    coords=coords)
-    try:
-        scratch = tempfile.TemporaryDirectory(prefix="pypack-check-")
-    except OSError:               # no scratch space: the final write will tell
-        return
-    with scratch as folder:
+    for name, (dims, values, attrs) in _coordinates(study).items():
         try:
-            ds.to_netcdf(Path(folder) / "coords.nc", engine="netcdf4")
-        except (TypeError, ValueError, OverflowError, RuntimeError) as exc:
-            raise ParameterError(f"the study's sweep values cannot be stored in its netCDF "
-                                 f"ensemble: {exc}") from None
+            encoded = encode_cf_variable(xr.Variable(dims, values, attrs), name=name)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ParameterError(f"sweep {name!r}: its values cannot be stored in the "
+                                 f"study's netCDF ensemble: {exc}") from None
+        if encoded.dtype.kind not in "biufSUO":
+            raise ParameterError(f"sweep {name!r}: its values (stored as {encoded.dtype}) "
+                                 "cannot be stored in the study's netCDF ensemble")
 
 
 def combine(study: Study, tasks: list[Task], *,
@@ -175,12 +169,17 @@ def combine(study: Study, tasks: list[Task], *,
         part = read_part(t.part, fingerprint(t.scene_toml, t.seed, t.spawn_key))
         cell = by_index.get(tuple(t.cell_index))
         expected = None if cell is None else cell.scene.to_toml()
-        if expected is None or t.scene_toml != expected or \
-                part.attrs.get("scene_toml") != expected:
-            where = "no cell" if cell is None else f"cell ({study.where(cell.labels)})"
-            raise PypackError(f"part {t.part} does not hold a pack of the scene of its "
-                              f"{where}; it cannot be combined: remove it and rerun with "
-                              "--resume")
+        if expected is None:
+            raise PypackError(f"part {t.part}: its task names the cell index "
+                              f"{list(t.cell_index)}, which the study does not have")
+        if t.scene_toml != expected:
+            raise PypackError(f"the task of part {t.part} is not of the scene of its cell "
+                              f"({study.where(cell.labels)}) as the study now builds it; "
+                              "plan the tasks again from the study (pypack.study.plan)")
+        if part.attrs.get("scene_toml") != expected:
+            raise PypackError(f"part {t.part} does not hold a pack of the scene of its cell "
+                              f"({study.where(cell.labels)}); it cannot be combined: "
+                              "remove it and rerun with --resume")
         parts.append(part)
     shape = (*study.shape, study.packs)
     dims = [s.name for s in study.sweeps] + ["pack"]

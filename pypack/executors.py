@@ -222,6 +222,7 @@ def worker_main(conn: Connection, parent: int) -> None:
     a terminal or a batch system signals too, decides; the worker dies with it."""
     for sig in STOP_SIGNALS:
         signal.signal(sig, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)   # blocked by the parent
     _die_with_parent(parent)
     conn.send(("ready", os.getpid()))
     while True:
@@ -251,15 +252,15 @@ def _start_worker(ctx: Any) -> _Worker:
     parent_end, child_end = ctx.Pipe()
     proc = ctx.Process(target=worker_main, args=(child_end, os.getpid()), daemon=True,
                        name="pypack-worker")
-    try:                          # the child inherits SIG_IGN for SIGINT from its start
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    except ValueError:
-        previous = None
+    # The stop signals are blocked while the child starts: the child inherits the mask
+    # (it unblocks them once it ignores them), so a signal to the whole process group
+    # cannot kill a worker that is starting, and this process receives its own copy as
+    # soon as the child is started.
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     try:
         proc.start()
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
     child_end.close()
     return _Worker(proc, parent_end)
 
@@ -322,7 +323,7 @@ def run_pool(tasks: list[Task], workers: int, retries: int, stop: Stop, deliver:
                     f"{start_failures} worker processes in a row ended ({how}) before they "
                     "could start; their error is printed above. A script that runs a study "
                     "with workers > 1 needs the `if __name__ == \"__main__\":` guard")
-            if task is not None:
+            if task is not None and not stop.requested:
                 queue.appendleft(task)
             return
         if task is None:

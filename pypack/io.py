@@ -384,6 +384,27 @@ def temp_pattern(path: str | os.PathLike[str], suffix: str = TMP_SUFFIX) -> str:
     return f".{glob.escape(_short_name(Path(path).name))}.*{glob.escape(suffix)}"
 
 
+def remove_stale_temps(path: str | os.PathLike[str], suffix: str = TMP_SUFFIX) -> list[Path]:
+    """Remove the temporary files of writes to ``path`` (:func:`temp_file`) whose writer
+    process no longer runs (a write cut short by a kill); a live writer's stay. The
+    caller holds ``path``'s lock. Returns the files removed."""
+    import re
+
+    import psutil
+
+    target = Path(path)
+    name = re.compile(rf"\.{re.escape(_short_name(target.name))}\.(\d+)\.[0-9a-f]{{12}}"
+                      rf"{re.escape(suffix)}")
+    removed = []
+    for candidate in target.parent.glob(temp_pattern(target, suffix)):
+        match = name.fullmatch(candidate.name)
+        if match is None or psutil.pid_exists(int(match.group(1))):
+            continue
+        discard(candidate)
+        removed.append(candidate)
+    return removed
+
+
 def _short_name(name: str, limit: int = 120) -> str:
     """``name`` cut to ``limit`` bytes, so that a temporary name stays a valid file name."""
     raw = os.fsencode(name)

@@ -539,7 +539,9 @@ class Scene:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scene:
-        """Build a scene from nested dicts shaped like the TOML file."""
+        """Build a scene from nested dicts shaped like the TOML file (also with every
+        ``[particles]`` key, as ``to_toml`` once wrote it: ``read_legacy_particles``)."""
+        data = _fields.read_legacy_particles(dict(data))     # a copy: the caller's stays
         unknown = sorted(set(data) - set(_SECTIONS))
         if unknown:
             raise ParameterError(
@@ -572,7 +574,7 @@ class Scene:
     def from_toml_text(cls, text: str) -> Scene:
         """A scene from TOML text, as :meth:`to_toml` writes it and pack files store it
         (also with every ``[particles]`` key, as it once did: ``read_legacy_particles``)."""
-        return cls.from_dict(_fields.read_legacy_particles(tomllib.loads(text)))
+        return cls.from_dict(tomllib.loads(text))
 
     def to_dict(self) -> dict[str, Any]:
         """Nested dicts shaped like the TOML file (``[particles]``: its law's keys only)."""

@@ -50,7 +50,7 @@ from .ensemble import PACK_SCALARS, cell_pack, check_storable, combine, pack_mea
 from .errors import ParameterError, PypackError, RunInterrupted
 from .executors import Outcome, Stop, Task, interrupts, run_pool, run_serial
 from .fast import fast_scene
-from .io import open_pypack_dataset, write_dataset
+from .io import open_pypack_dataset, remove_stale_temps, write_dataset
 from .parts import TMP_SUFFIX, StudyLock, check_part, fingerprint, parts_dir, write_part
 from .resume import resume_command
 from .scene import Scene, apply_changes
@@ -365,13 +365,13 @@ def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str]
     tasks = plan(study, out, threads)
     command = resume_command(study.source, out, workers=workers, scheduler=scheduler,
                              threads=threads, fast=study.fast)
-    run = _Run(study, tasks, parts_dir(out), command, log,
-               Stop(raise_second=scheduler is None and workers <= 1))
+    # A second signal raises at once only while packs run in this process (see execute).
+    run = _Run(study, tasks, parts_dir(out), command, log, Stop(raise_second=False))
     # The handlers are in place from the lock to the final read: a signal anywhere in
     # between stops the study at a safe point, and the lock is always released.
     with interrupts(run.stop), StudyLock(out, run.emit):
         try:
-            todo = run.prepare(resume)
+            todo = run.prepare(resume, out)
             if todo and confirm is not None:
                 confirm(todo)
             run.execute(todo, workers, scheduler, retries)
@@ -410,20 +410,20 @@ class _Run:
             f"{how}: {len(self.done)} of {len(self.tasks)} packs are finished and kept in "
             f"{self.folder}; resume with: {self.command}", self.stop.signum)
 
-    def prepare(self, resume: bool) -> list[Task]:
-        """The tasks to run: all, or on resume those whose part is not sound and current."""
+    def prepare(self, resume: bool, out: str | os.PathLike[str]) -> list[Task]:
+        """The tasks to run: all, or on resume those whose part is not sound and current.
+        Writes cut short by a kill (of the parts, and of ``out`` itself) are removed."""
         existing = [t for t in self.tasks if Path(t.part).exists()]
         if existing and not resume:
             raise ParameterError(
                 f"{self.folder} already holds {len(existing)} finished packs; pass "
                 "resume=True (--resume) to keep them and run only the missing ones, or "
                 "remove the folder")
-        self.folder.mkdir(parents=True, exist_ok=True)
-        for pattern in ("*.part", f"*{TMP_SUFFIX}"):      # writes cut short by a kill
+        remove_stale_temps(out)
+        for pattern in ("*.part", f"*{TMP_SUFFIX}"):     # the parts: this study's only
             for stale in self.folder.glob(pattern):
                 stale.unlink()
-        with self.stop.shielded():
-            todo = _triage(self.tasks, self.folder, self.emit) if existing else self.tasks
+        todo = _triage(self.tasks, self.folder, self.emit) if existing else self.tasks
         self.done.update({t.name for t in self.tasks} - {t.name for t in todo})
         return todo
 
@@ -437,9 +437,14 @@ class _Run:
                 self.bar.set_postfix_str(f"last phi = {float(ds['phi'].values):.4f}")
 
     def execute(self, todo: list[Task], workers: int, scheduler: Any, retries: int) -> None:
+        """Run ``todo``; a second signal stops at once (raises in the handler only where
+        the packs run in this process: the pool and Dask loops raise at their next
+        look, and part writes are shielded)."""
         if self.stop.requested:
             raise self.stopped(self.stop.how)
+        self.folder.mkdir(parents=True, exist_ok=True)
         self.bar = _progress(len(self.tasks), len(self.done))
+        self.stop.raise_second = scheduler is None and workers <= 1
         try:
             outcome = _execute(todo, workers, scheduler, retries, self.stop, self.deliver,
                                self.emit)
@@ -448,6 +453,7 @@ class _Run:
                               f"finished and kept in {self.folder}; resume with: "
                               f"{self.command}") from None
         finally:
+            self.stop.raise_second = False
             if self.bar is not None:
                 with contextlib.suppress(OSError):
                     self.bar.close()
@@ -465,7 +471,6 @@ class _Run:
         netCDF I/O (an exception there can leave the library's lock held: a hang): the
         combine looks between two parts, and the final write, once begun, is finished."""
         stop = self.stop
-        stop.raise_second = False
         try:
             ensemble = combine(self.study, self.tasks, should_stop=lambda: stop.requested)
         except RunInterrupted:

@@ -330,3 +330,18 @@ def test_a_second_pypack_pack_on_the_same_output_is_refused(tmp_path: Path,
     assert "wrote same.nc" in out1
     assert pypack.Pack.from_netcdf(out).scene == pypack.Scene.from_toml_text(tall)
     assert litter(tmp_path, {"tall.toml", "scene.toml", "same.nc"}) == []
+
+
+def test_stale_temporary_files_of_dead_writers_are_removed_live_ones_kept(tmp_path):
+    """What a killed writer left beside an output goes at the next study or locked
+    write; a live writer's file and another output's stay."""
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    out = tmp_path / "out.nc"
+    stale = tmp_path / f".out.nc.{dead.pid}.{'a' * 12}.part"
+    live = tmp_path / f".out.nc.{os.getpid()}.{'b' * 12}.part"
+    other = tmp_path / f".out.nc.x.{dead.pid}.{'c' * 12}.part"
+    for p in (stale, live, other):
+        p.write_bytes(b"half a file")
+    assert io.remove_stale_temps(out) == [stale]
+    assert not stale.exists() and live.exists() and other.exists()

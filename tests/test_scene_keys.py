@@ -496,3 +496,22 @@ def test_laws_and_keys_of_this_file_match_the_documented_table() -> None:
     for law, keys in KEYS.items():
         row = next(line for line in text.splitlines() if line.startswith(f'| `"{law}"`'))
         assert row.split("|")[2].strip() == ", ".join(f"`particles.{k}`" for k in keys)
+
+
+def test_a_scene_file_written_by_the_old_to_toml_still_loads(tmp_path):
+    """Scene files (and study base scenes) written when to_toml wrote every [particles]
+    key load as before, from a file too, cut to their law's keys."""
+    old = ('[domain]\ndimension = 2\nlength = 0.3\nheight = 0.05\n\n[particles]\n'
+           'distribution = "congruent"\nradius = 0.01\nmean = 0.01\nstd = 0.001\n'
+           'median = 0.01\nsigma = 0.2\nmin = 0.007\nmax = 0.013\nbasis = "number"\n'
+           'density = 1000.0\n')
+    path = tmp_path / "old.toml"
+    path.write_text(old)
+    scene = pypack.Scene.from_toml(path)
+    assert scene.particles.radius == 0.01 and "mean" not in scene.to_dict()["particles"]
+    assert pypack.Scene.from_toml_text(old) == scene
+    (tmp_path / "study.toml").write_text('base = "old.toml"\n[sweep]\n'
+                                         '"material.friction" = [0.1, 0.2]\n')
+    from pypack.study import Study
+    assert [c.scene.particles.radius for c in Study.from_toml(tmp_path / "study.toml")
+            .cells()] == [0.01, 0.01]
