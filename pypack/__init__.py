@@ -7,8 +7,6 @@ the ``pypack`` command start at once; ``from pypack import generate`` works as u
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import TYPE_CHECKING, Any
 
 from ._version import __version__
@@ -26,17 +24,17 @@ from .errors import (
 if TYPE_CHECKING:
     from . import analysis, export
     from .core import neighbour_pairs, simulate
-    from .generate import generate
-    from .results import Pack, State
-    from .scene import Scene
-    from .study import open_study, run_study
+    from .packing.generate import generate
+    from .packing.records import Pack, State
+    from .scene.container import Scene
+    from .study.plan import open_study, run_study
 
 #: Public name -> the module that defines it (a subpackage: the name is the module).
 _LAZY = {
     "analysis": ".analysis", "export": ".export",
-    "neighbour_pairs": ".core", "simulate": ".core", "generate": ".generate",
-    "Pack": ".results", "State": ".results", "Scene": ".scene",
-    "open_study": ".study", "run_study": ".study",
+    "neighbour_pairs": ".core", "simulate": ".core", "generate": ".packing.generate",
+    "Pack": ".packing.records", "State": ".packing.records", "Scene": ".scene.container",
+    "open_study": ".study.plan", "run_study": ".study.plan",
 }
 
 __all__ = [
@@ -59,17 +57,3 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
-
-
-class _Package(types.ModuleType):
-    """The package's module object. Importing the submodule ``pypack.generate`` binds the
-    package attribute ``generate`` to that module; here the function of the same name,
-    the public one, is bound instead."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name == "generate" and isinstance(value, types.ModuleType):
-            value = value.generate
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

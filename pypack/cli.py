@@ -49,8 +49,8 @@ def _integer(low: int, what: str = "") -> Callable[[str], int]:
 
 
 def _cmd_pack(args: argparse.Namespace) -> int:
-    from .io import OutputError, check_output, pack_size_bound, same_file
-    from .scene import Scene
+    from .files.durable import OutputError, check_output, pack_size_bound, same_file
+    from .scene.container import Scene
 
     scene = Scene.from_toml(args.scene)
     if args.rotations is not None:
@@ -67,8 +67,8 @@ def _cmd_pack(args: argparse.Namespace) -> int:
         check_output(args.plot, inputs=[args.scene])
     with contextlib.ExitStack() as held:
         if args.output:           # a second writer of the same file is refused
-            from .io import remove_stale_temps
-            from .locks import OutputLock
+            from .files.durable import remove_stale_temps
+            from .files.locks import OutputLock
             held.enter_context(OutputLock(args.output, _log, command="pypack pack"))
             remove_stale_temps(args.output)        # what a killed run left beside it
         return _run_pack(args, scene)
@@ -79,8 +79,8 @@ def _log(message: str) -> None:
 
 
 def _run_pack(args: argparse.Namespace, scene: Any) -> int:
-    from .estimate import check_cost, estimate
-    from .generate import generate
+    from .packing.estimate import check_cost, estimate
+    from .packing.generate import generate
 
     est = estimate(scene, args.threads, measure=None)
     print(est, flush=True)
@@ -120,7 +120,7 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
 def _study_inputs(path: str) -> list[str]:
     """The study TOML and every base scene it names, each checked to be a readable TOML
     file (a syntax error is reported with its file, line and column)."""
-    from .scene import load_toml
+    from .scene.container import load_toml
 
     data = load_toml(path, "a study TOML file")
     root = Path(path).parent
@@ -141,8 +141,8 @@ def _study_inputs(path: str) -> list[str]:
 def _cmd_study(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .io import OutputError, check_output, pack_size_bound
-    from .study import Study, parts_dir, run_study, summary
+    from .files.durable import OutputError, check_output, pack_size_bound
+    from .study.plan import Study, parts_dir, run_study, summary
 
     inputs = _study_inputs(args.study)
     study = Study.from_toml(args.study)
@@ -177,7 +177,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _confirm_study(args: argparse.Namespace, scenes: dict[Any, Any], todo: list[Any]) -> None:
     """Print the cost of the packs that will run (on resume only those) and refuse or ask
     as :func:`pypack.estimate.check_cost` does."""
-    from .estimate import CONFIRM_SECONDS, FLOOR_SPEED, check_cost, describe_cost, estimate
+    from .packing.estimate import CONFIRM_SECONDS, FLOOR_SPEED, check_cost, describe_cost, estimate
 
     counts: dict[Any, int] = {}
     for task in todo:
@@ -199,8 +199,8 @@ def _confirm_study(args: argparse.Namespace, scenes: dict[Any, Any], todo: list[
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .io import open_pypack_dataset
-    from .report import check_report_folder, write_report
+    from .files.durable import open_pypack_dataset
+    from .study.report import check_report_folder, write_report
 
     ds = open_pypack_dataset(args.study, "study")
     out = check_report_folder(args.output, inputs=(args.study,))
@@ -211,8 +211,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_export(args: argparse.Namespace) -> int:
     from .export import SUFFIXES, export
-    from .io import check_output
-    from .results import Pack
+    from .files.durable import check_output
+    from .packing.records import Pack
 
     pack = Pack.from_netcdf(args.pack)
     out = args.output or str(Path(args.pack).with_suffix(SUFFIXES[args.format]))
@@ -223,7 +223,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import format_table, run_bench
+    from .bench.benchmark import format_table, run_bench
 
     rows = run_bench(quick=args.quick, repeats=args.repeats, progress=sys.stderr.isatty())
     print(format_table(rows))
@@ -344,7 +344,7 @@ def _fail(exc: BaseException | None, debug: bool, message: str, status: int) -> 
 
 def _os_error(exc: OSError) -> str:
     """An OSError in words: ``<file>: <cause>``."""
-    from .files import cause
+    from .formats import cause
 
     name = exc.filename if exc.filename is not None else ""
     text = cause(exc) if exc.strerror else str(exc)
@@ -388,7 +388,7 @@ def _interrupted(args: argparse.Namespace, signum: int) -> str:
     (start-up, planning, a pack): what is kept and how to go on."""
     how = _how(signum)
     if args.command == "study":
-        from .resume import resume_command
+        from .study.resume import resume_command
 
         command = resume_command(args.study, args.output, workers=args.workers,
                                  scheduler=args.scheduler, threads=args.threads,

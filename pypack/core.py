@@ -15,10 +15,10 @@ import numpy as np
 
 from . import _core
 from .errors import ParameterError, RSASaturationError, UnstableStepError
-from .physics import hertz_step, masses, time_step
-from .results import State
-from .scene import Scene
-from .sizes import law_arguments, particle_volume
+from .packing.records import State
+from .scene.container import Scene
+from .scene.physics import hertz_step, masses, time_step
+from .scene.sizes import law_arguments, particle_volume
 
 
 class Status(enum.IntEnum):

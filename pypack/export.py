@@ -21,8 +21,8 @@ import numpy as np
 
 from ._version import __version__
 from .errors import ParameterError
-from .files import cause, discard
-from .io import OutputError, commit, make_folder, temp_file
+from .files.durable import OutputError, commit, make_folder, temp_file
+from .formats import cause, discard
 
 __all__ = ["FORMATS", "SUFFIXES", "export", "to_csv", "to_lammps", "to_vtk",
            "write_lammps_data"]
@@ -36,7 +36,7 @@ PathLike = str | os.PathLike[str]
 def _load(pack: Any) -> Any:
     """A Pack, or the Pack stored in a netCDF file."""
     if isinstance(pack, str | os.PathLike):
-        from .results import Pack
+        from .packing.records import Pack
         return Pack.from_netcdf(os.fspath(pack))
     if not (hasattr(pack, "positions") and hasattr(pack, "radii") and hasattr(pack, "scene")):
         raise ParameterError("give a Pack (or the path of a pack netCDF file)")

@@ -12,8 +12,8 @@ from conftest import small_scene
 
 import pypack
 from pypack import ParameterError
-from pypack.active_zone import stage_split
-from pypack.physics import effective_modulus
+from pypack.packing.active_zone import stage_split
+from pypack.scene.physics import effective_modulus
 
 E, NU, RHO, G = 1.0e8, 0.25, 1000.0, 2.0
 

@@ -1,4 +1,4 @@
-"""The paper's scenes in one home, the settled beds of pypack.drivers.beds and the machine
+"""The paper's scenes in one home, the settled beds of pypack.bench.beds and the machine
 probing of the benchmark."""
 
 from __future__ import annotations
@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 import pypack
-from pypack import bench, paper
 from pypack.analysis.contacts import contacts_per_particle
-from pypack.drivers import beds
-from pypack.study import Study
+from pypack.bench import beds
+from pypack.bench import benchmark as bench
+from pypack.scene import paper
+from pypack.study.plan import Study
 
 WORKFLOWS = Path(__file__).parents[1] / "workflows" / "paper"
 

@@ -21,10 +21,10 @@ from faults import PYPACK, SCENE, one_error
 
 import pypack
 import pypack.cli
-from pypack import io
 from pypack.errors import ParameterError
-from pypack.locks import OutputLock, lock_path
-from pypack.parts import TMP_SUFFIX, StudyLock
+from pypack.files import durable as io
+from pypack.files.locks import OutputLock, lock_path
+from pypack.study.parts import TMP_SUFFIX, StudyLock
 
 #: Upper bound of any wait for a child process, s.
 TIMEOUT = 60.0
@@ -233,7 +233,7 @@ def test_every_write_has_its_own_temporary_file(tmp_path: Path) -> None:
 
 HOLDER = """
 import sys
-from pypack.locks import OutputLock
+from pypack.files.locks import OutputLock
 with OutputLock(sys.argv[1], print, command="pypack pack"):
     print("locked", flush=True)
     sys.stdin.readline()

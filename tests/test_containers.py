@@ -16,9 +16,9 @@ import pytest
 from scipy import integrate
 
 import pypack
+from pypack.analysis.density import max_height, packing_density
 from pypack.core import rng_state
-from pypack.domain import max_height, packing_density
-from pypack.layers import LayerPlacer
+from pypack.packing.layers import LayerPlacer
 
 REFERENCE = Path(__file__).parent / "data" / "packs_before_restructure.npz"
 

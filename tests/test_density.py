@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import pypack
-from pypack.domain import packing_density, surface_height, volume_below
+from pypack.analysis.density import packing_density, surface_height, volume_below
 
 
 def scene(dim: int, length: float = 1.0, height: float = 0.5) -> pypack.Scene:

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from pypack.scene import _SECTIONS
-from pypack.scene_reference import COMMAND, _subsections, main, scene_reference
+from pypack.scene.container import _SECTIONS
+from pypack.scene.reference import COMMAND, _subsections, main, scene_reference
 
 ROOT = Path(__file__).parents[1]
 DOCS = ROOT / "docs"

@@ -1,4 +1,4 @@
-"""The cost estimate and guard (pypack.estimate) and the load check (pypack.physics).
+"""The cost estimate and guard (pypack.packing.estimate) and the load check (pypack.scene.physics).
 
 Counts are checked against numbers worked out by hand from the scene (docs/model.md §1:
 a layer holds phi0 of its slab; the bed is taken to the densest packing bound of §5,
@@ -19,10 +19,10 @@ import pytest
 from conftest import small_scene
 
 import pypack
-from pypack import estimate as E
 from pypack.errors import ConfirmationRequired, ParameterError, UnstableStepError
-from pypack.paper import example_scene
-from pypack.physics import LOAD_SAFETY, check_load, static_overlaps
+from pypack.packing import estimate as E
+from pypack.scene.paper import example_scene
+from pypack.scene.physics import LOAD_SAFETY, check_load, static_overlaps
 
 #: Speed written to the test cache, particle-steps per second.
 SPEED = 1.0e7

@@ -9,7 +9,7 @@ from conftest import small_scene
 
 import pypack
 from pypack import ParameterError, RSASaturationError
-from pypack.sizes import truncated_normal_moments
+from pypack.scene.sizes import truncated_normal_moments
 
 
 def overlaps(pack: pypack.Pack) -> np.ndarray:

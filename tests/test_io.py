@@ -15,9 +15,9 @@ import xarray as xr
 from faults import SCENE, read_only, tmpfs
 
 import pypack
-from pypack import io
-from pypack.files import describe
-from pypack.scene import load_toml, read_toml
+from pypack.files import durable as io
+from pypack.formats import describe
+from pypack.scene.container import load_toml, read_toml
 
 
 @pytest.fixture(scope="module")

@@ -27,28 +27,10 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def _is_type_checking(node: ast.If) -> bool:
-    test = node.test
-    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
-
-
 def _imports(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
-    """Every import statement, in functions too, except under ``if TYPE_CHECKING:``."""
-    found: list[ast.Import | ast.ImportFrom] = []
-
-    def visit(node: ast.AST) -> None:
-        if isinstance(node, ast.If) and _is_type_checking(node):
-            for child in node.orelse:
-                visit(child)
-            return
-        if isinstance(node, ast.Import | ast.ImportFrom):
-            found.append(node)
-        for child in ast.iter_child_nodes(node):
-            visit(child)
-
-    visit(tree)
-    return found
+    """Every import statement: at the top, in functions, and under ``if TYPE_CHECKING:``
+    (a type-level dependency is a dependency)."""
+    return [n for n in ast.walk(tree) if isinstance(n, ast.Import | ast.ImportFrom)]
 
 
 def _compiled(name: str) -> bool:
@@ -61,7 +43,8 @@ def _compiled(name: str) -> bool:
 
 
 def import_graph() -> dict[str, set[str]]:
-    """Module -> the pypack modules it imports (relative and absolute)."""
+    """Module -> the pypack modules it imports (relative and absolute, at any level). A
+    package's ``__init__`` is the module of the package's name."""
     files = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
     graph: dict[str, set[str]] = {name: set() for name in files}
     for name, path in files.items():
@@ -106,19 +89,70 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
     return None
 
 
+def room(module: str) -> str:
+    """The room a module is in: its subpackage (pypack.scene for pypack.scene.sizes), or
+    the module itself for a top-level module."""
+    return ".".join(module.split(".")[:2])
+
+
+def room_graph() -> dict[str, set[str]]:
+    """Subpackage (or top-level module) -> the others it imports. The package's own
+    ``__init__`` (the lazy public names) is left out: it is the door, not a room."""
+    rooms: dict[str, set[str]] = {}
+    for module, targets in import_graph().items():
+        if module == "pypack":
+            continue
+        here = room(module)
+        rooms.setdefault(here, set()).update(
+            room(t) for t in targets if t != "pypack" and room(t) != here)
+    for targets in rooms.values():
+        targets &= set(rooms)
+    return rooms
+
+
+#: The lab: the benchmark and the reference checks. The library never imports them; the
+#: command line (the application) may.
+LAB = ("pypack.bench", "pypack.testing")
+APPLICATION = ("pypack.cli", "pypack.__main__")
+
+
 def test_the_cycle_finder_finds_a_cycle() -> None:
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
 
 
-def test_no_import_cycle_in_the_package() -> None:
+def test_the_graph_sees_imports_in_functions_and_for_types() -> None:
     graph = import_graph()
-    assert "pypack.generate" in graph["pypack.executors"]   # the graph sees the real imports
+    assert "pypack.packing.generate" in graph["pypack.study.executors"]      # in a function
+    assert "pypack.scene.container" in graph["pypack.scene.physics"]          # for types
+
+
+def test_no_import_cycle_between_modules() -> None:
+    graph = import_graph()
     assert find_cycle(graph) is None, " -> ".join(find_cycle(graph) or [])
 
 
-def test_io_does_not_import_the_algorithm() -> None:
-    assert "pypack.generate" not in import_graph()["pypack.io"]
+def test_no_import_cycle_between_subpackages() -> None:
+    graph = room_graph()
+    assert find_cycle(graph) is None, " -> ".join(find_cycle(graph) or [])
+
+
+def test_the_library_does_not_import_the_lab() -> None:
+    hits = [f"{m} imports {t}" for m, targets in import_graph().items()
+            if not m.startswith(LAB + APPLICATION)
+            for t in targets if t.startswith(LAB)]
+    assert not hits, hits
+
+
+def test_no_module_is_named_like_a_standard_library_module() -> None:
+    clashes = [name for name in import_graph()
+               if name.rpartition(".")[2] in sys.stdlib_module_names]
+    assert not clashes, clashes
+
+
+def test_files_do_not_import_the_algorithm() -> None:
+    assert not any(t.startswith("pypack.packing") for m, targets in import_graph().items()
+                   if m.startswith("pypack.files") for t in targets)
 
 
 @pytest.mark.parametrize("path", sorted(PACKAGE.rglob("*.py")), ids=lambda p: p.name)

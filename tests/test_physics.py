@@ -6,7 +6,7 @@ integration done in the test itself (scipy), or from a brute-force O(N^2) search
 from an earlier run of pypack. The model is that of docs/model.md §2-§3: Hertz normal
 force F = (4/3) E* sqrt(r*) delta^(3/2) + d* ddelta/dt with d* = 2 xi sqrt(2 sqrt(r*) E*
 m*) delta^(1/4), walls as r* = r, m* = m, and Algorithm 2 (symplectic Euler). The runs
-share the drivers of pypack.drivers (the head-on collision, the brute-force energy and
+share the drivers of pypack.testing (the head-on collision, the brute-force energy and
 pair search); the expected numbers are computed here.
 """
 
@@ -20,8 +20,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import pypack
-from pypack.drivers.checks import brute_force_pairs, total_energy
-from pypack.drivers.collision import head_on
+from pypack.testing.checks import brute_force_pairs, total_energy
+from pypack.testing.collision import head_on
 
 # Common material (docs/model.md §5, except the damping, friction and gravity of each test).
 R = 0.01              # m
@@ -80,7 +80,7 @@ def pair_collision(dim: int, xi: float, vrel: float, steps_per_tc: float,
 
     Returns (measured contact time, restitution, Hertz t_c of eq. 23). The driver runs
     ceil((GAP0 / vrel + 3 t_c) / dt) steps in one simulate call; outside contact nothing
-    acts, so the contact time follows from the final gap (pypack.drivers.collision).
+    acts, so the contact time follows from the final gap (pypack.testing.collision).
     """
     tc = hertz_tc(MASS / 2.0, R / 2.0, E_PAIR, vrel)
     dt = tc / steps_per_tc

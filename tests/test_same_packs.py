@@ -5,7 +5,7 @@ before the package was split into its current modules, from exactly the scenes a
 below (1 thread). Any change to the placement or the time loop that is meant to alter
 packs must say so and rewrite the file; a refactor must leave it valid. The Gaussian 2D
 scene asks for the draw-per-try placement those packs were made with; the congruent 3D
-one is the same under either placement (pypack.layers).
+one is the same under either placement (pypack.packing.layers).
 """
 
 from __future__ import annotations

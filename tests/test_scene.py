@@ -85,7 +85,7 @@ def test_fast_settings():
     """Scene.fast(): 0.5 s per layer (1 s for the last), skin 0.4 r_max, dt = t_c / 3.2
     with xi >= 0.1 (Algorithm 2); no active zone and no early end (README, "Only what
     moves")."""
-    from pypack.physics import scene_collision_time
+    from pypack.scene.physics import scene_collision_time
     scene = pypack.Scene.from_toml(
         __import__("pathlib").Path(__file__).parents[1] / "workflows/paper/example_5_1.toml")
     fast = scene.fast()

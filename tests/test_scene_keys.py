@@ -21,7 +21,7 @@ import pytest
 
 import pypack
 from pypack import ParameterError, UnstableStepError
-from pypack.scene import Particles, apply_changes
+from pypack.scene.container import Particles, apply_changes
 
 ROOT = Path(__file__).parents[1]
 
@@ -177,7 +177,7 @@ def test_without_a_switch_a_key_of_another_law_is_an_error() -> None:
 
 
 def test_a_study_cell_switching_the_law_of_a_raw_base(tmp_path: Path) -> None:
-    from pypack.study import Study
+    from pypack.study.plan import Study
 
     (tmp_path / "base.toml").write_text(
         "[domain]\ndimension = 2\nlength = 0.3\nheight = 0.05\n\n[particles]\nradius = 0.01\n")
@@ -279,7 +279,7 @@ class Reached(Exception):
 @pytest.fixture
 def no_stage(monkeypatch: pytest.MonkeyPatch) -> None:
     """generate() stops with Reached where it would place the first layer."""
-    module = importlib.import_module("pypack.generate")
+    module = importlib.import_module("pypack.packing.generate")
 
     def place(*args: Any, **kwargs: Any) -> Any:
         raise Reached
@@ -354,7 +354,7 @@ AUTO = [c for c, _ in EXTREME if c.get("dynamics.dt") == "auto"]
                                                          for k, v in c.items()) for c in AUTO])
 def test_the_estimate_of_an_auto_step_beyond_double_precision_names_the_keys(
         changes: dict[str, Any]) -> None:
-    from pypack.estimate import estimate
+    from pypack.packing.estimate import estimate
 
     with pytest.raises(ParameterError, match=r"in double precision for .*"
                                              + list(changes)[0].replace(".", r"\.")):
@@ -379,7 +379,7 @@ def test_representable_values_reach_the_first_stage(changes: dict[str, Any],
 
 def test_a_wall_of_1e300_pa_acts_as_a_rigid_wall() -> None:
     """E* of a sphere on a rigid wall is E / (1 - nu^2) (Johnson, Contact Mechanics)."""
-    from pypack.physics import effective_moduli
+    from pypack.scene.physics import effective_moduli
 
     _, wall = effective_moduli(small({"material.wall_young": 1e300}))
     assert wall == pytest.approx(1e8 / (1.0 - 0.25**2), rel=1e-12)
@@ -418,8 +418,8 @@ def test_fast_says_it_raised_the_skin_of_a_narrow_periodic_scene() -> None:
 def test_keys_kept_over_fast_are_applied_with_it() -> None:
     """A study cell's own skin wins over fast's 0.4 r_max, in the same step; its own dt
     makes t_c/3.2 unnecessary (here without gravity, where there is no t_c)."""
-    from pypack.fast import fast_scene
-    from pypack.physics import scene_collision_time
+    from pypack.scene.fast import fast_scene
+    from pypack.scene.physics import scene_collision_time
 
     scene = pypack.Scene.from_dict({
         "domain": {"dimension": 2, "length": 0.065, "height": 0.06, "periodic": True},
@@ -512,6 +512,6 @@ def test_a_scene_file_written_by_the_old_to_toml_still_loads(tmp_path):
     assert pypack.Scene.from_toml_text(old) == scene
     (tmp_path / "study.toml").write_text('base = "old.toml"\n[sweep]\n'
                                          '"material.friction" = [0.1, 0.2]\n')
-    from pypack.study import Study
+    from pypack.study.plan import Study
     assert [c.scene.particles.radius for c in Study.from_toml(tmp_path / "study.toml")
             .cells()] == [0.01, 0.01]

@@ -1,6 +1,6 @@
-"""Placed radii follow the requested size law (pypack.sizes, pypack.layers).
+"""Placed radii follow the requested size law (pypack.scene.sizes, pypack.packing.layers).
 
-Every reference below is written here, independently of pypack.sizes: the truncated
+Every reference below is written here, independently of pypack.scene.sizes: the truncated
 laws from scipy.stats, the sieve curve's number CDF from its definition (log-uniform
 diameters within a class, a class's number share its mass share over its mean particle
 mass), binomial bounds from scipy.stats.binom. The radii are those RSA placed, in real
@@ -23,7 +23,7 @@ from scipy import stats
 
 import pypack
 from pypack.core import rng_state
-from pypack.layers import LayerPlacer
+from pypack.packing.layers import LayerPlacer
 
 #: Significance of every KS test: it fails when p <= P_MIN.
 P_MIN = 1e-3
@@ -294,7 +294,7 @@ def test_limits_of_validation_are_where_stated():
 def test_lognormal_far_in_its_upper_tail_is_sampled_by_its_law() -> None:
     """median 15 mm, sigma 0.0866, truncated to [10, 20] mm: draws follow scipy's
     truncated normal of ln r (no collapse onto a few values in the tail)."""
-    from pypack.sizes import TruncatedLogNormal
+    from pypack.scene.sizes import TruncatedLogNormal
 
     law = TruncatedLogNormal(0.015, 0.0866, 0.01, 0.02)
     x = law.sample(np.random.default_rng(3), 20000)

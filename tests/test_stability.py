@@ -1,7 +1,7 @@
 """Stability on stiff and extreme cases, and clear errors for wrong input (issue 5).
 
 Fast versions of the cases of workflows/stability/run.py. Each case must end either in a
-correct pack -- checked independently of the core by pypack.drivers.checks.check_pack:
+correct pack -- checked independently of the core by pypack.testing.checks.check_pack:
 finite state, no particle through a wall, pair overlaps (brute force) below 5% of the
 smaller radius, the bed settled, H_d reached and a jammed 2D density -- or in a clear
 error: UnstableStepError naming the Hertz step t_c/5 of eq. 23 of the paper,
@@ -24,10 +24,10 @@ import pytest
 
 import pypack
 from pypack.analysis.contacts import contacts_per_particle
-from pypack.drivers.checks import brute_force_pairs, pack_problems
-from pypack.drivers.collision import head_on
-from pypack.physics import hertz_step, scene_collision_time
-from pypack.scene import set_dotted
+from pypack.scene.container import set_dotted
+from pypack.scene.physics import hertz_step, scene_collision_time
+from pypack.testing.checks import brute_force_pairs, pack_problems
+from pypack.testing.collision import head_on
 
 #: 2D scene of the paper's material, forces and settle time: 0.2 m wide, H_d = 0.06 m,
 #: ~40 discs.
@@ -53,7 +53,7 @@ def scene_with(key: str, value: Any, base: dict[str, Any] | None = None) -> pypa
 
 def assert_correct_pack(pack: pypack.Pack, loose_ok: bool = False,
                         at_rest: bool = True) -> None:
-    """No failed check of pypack.drivers.checks.check_pack (phi in (0.70, 0.92) in 2D
+    """No failed check of pypack.testing.checks.check_pack (phi in (0.70, 0.92) in 2D
     unless loose_ok; the kinetic energy per particle below 1% of m g d if at_rest)."""
     assert pack_problems(pack, loose_ok=loose_ok, at_rest=at_rest) == []
 

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from pypack import ParameterError, PypackError
-from pypack.ensemble import combine, sweep_coordinate
-from pypack.study import Study, Sweep, plan, resume_command, run_study
+from pypack.study.ensemble import combine, sweep_coordinate
+from pypack.study.plan import Study, Sweep, plan, resume_command, run_study
 
 BASE = """
 [domain]
@@ -105,7 +105,7 @@ def test_a_part_of_another_scene_is_never_combined(tmp_path):
         fp["scene_toml"] = b.scene_toml
         fp["spawn_key"] = list(b.spawn_key)
         nc.setncattr("part_fingerprint", json.dumps(fp, sort_keys=True))
-        from pypack.parts import _digest
+        from pypack.study.parts import _digest
         nc.setncattr("part_sha256", _digest(nc))
     with pytest.raises(PypackError, match=r"does not hold a pack of the scene of its cell "
                                           r"\(friction=0.3\)"):

@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from ..domain import volume_below
 from ..errors import ParameterError
 from ._common import particles, periods, wrap
+from .density import volume_below
 from .neighbours import pairs_within
 from .radial import outside
 

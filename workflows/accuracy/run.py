@@ -4,11 +4,11 @@ One command (issue 5, part 1)::
 
     python workflows/accuracy/run.py [--quick] [--packs N] [--ref-packs N] [--out DIR]
 
-Collision level: head-on pair and wall collisions (pypack.drivers.collision.head_on),
+Collision level: head-on pair and wall collisions (pypack.testing.collision.head_on),
 r = 0.01 and 0.02 m, xi = 0 and 0.1, v = 0.1, 1 and 10 m/s, Algorithm 2 and forward
 Euler, dt / t_c = 1/5 ... 1/1000, each at 8 contact phases, against references not from
 our integrator (Hertz's exact time and e = 1 for xi = 0, an ODE integration by scipy for
-xi > 0: pypack.drivers.collision.reference). Pack level: every setting of the scene of
+xi > 0: pypack.testing.collision.reference). Pack level: every setting of the scene of
 scene.toml with the same seeds, interleaved; the error of mean phi and Z against a
 converged reference with a 95% Welch interval, and the CPU time per pack. README.md has
 the method and the findings. Outputs (results/): collision_convergence.png,
@@ -31,8 +31,8 @@ from scipy import stats
 
 import pypack
 from pypack import analysis
-from pypack.drivers.collision import head_on, hertz_time, reference
-from pypack.physics import scene_collision_time
+from pypack.scene.physics import scene_collision_time
+from pypack.testing.collision import head_on, hertz_time, reference
 
 HERE = Path(__file__).resolve().parent
 LABEL = {"algorithm2": "Algorithm 2", "forward-euler": "forward Euler"}

@@ -43,12 +43,12 @@ from pathlib import Path
 import numpy as np
 
 import pypack
-import pypack.paper
+import pypack.scene.paper
 from pypack.analysis.contacts import contacts_per_particle, touching_pairs
+from pypack.analysis.density import max_height, packing_density
 from pypack.core import rng_state, simulate
-from pypack.domain import max_height, packing_density
-from pypack.layers import LayerPlacer
-from pypack.physics import effective_modulus, masses, time_step
+from pypack.packing.layers import LayerPlacer
+from pypack.scene.physics import effective_modulus, masses, time_step
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
@@ -84,7 +84,7 @@ class RunSpec:
 # ---------------------------------------------------------------------------------------
 
 def scene_for(spec: RunSpec) -> pypack.Scene:
-    scene = pypack.paper.example_scene(spec.example)
+    scene = pypack.scene.paper.example_scene(spec.example)
     if scene.dynamics.rotations != spec.rotations:
         scene = scene.replace(**{"dynamics.rotations": spec.rotations})
     return scene
@@ -197,7 +197,7 @@ def speeds(velocities: np.ndarray) -> np.ndarray:
 
 def run(spec: RunSpec, log: bool = True) -> dict[str, np.ndarray]:
     """One pack by generate()'s loop with chunked stages; all measured arrays."""
-    bed_height = importlib.import_module("pypack.generate").bed_height
+    bed_height = importlib.import_module("pypack.packing.generate").bed_height
     scene = scene_for(spec)
     dim = scene.domain.dimension
     h0, hd = scene.layers.thickness, scene.domain.height
@@ -1048,7 +1048,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 m = json.loads(str(data["meta"]))
                 print(f"  {spec.key}: phi={m['phi']:.4f} N={m['n_particles']} "
                       f"layers={m['n_layers']} wall={m['wall_time_s']:.1f} s", flush=True)
-                dim = pypack.paper.example_scene(ex).domain.dimension
+                dim = pypack.scene.paper.example_scene(ex).domain.dimension
                 if args.max_layers is None and (args.compare_generate == "all" or (
                         args.compare_generate == "2d" and dim == 2)):
                     extra[spec.key] = compare_generate(spec)

@@ -1,7 +1,7 @@
 """Side-by-side throughput of pypack and LAMMPS's GRANULAR package on one core.
 
 Builds the settled 3D bed of example 5.3 (about 8 000 spheres, r = 0.02 m, 1 m x 1 m,
-:func:`pypack.drivers.beds.build_bed`), writes it as a LAMMPS data file
+:func:`pypack.bench.beds.build_bed`), writes it as a LAMMPS data file
 (:func:`pypack.export.write_lammps_data`), then times the same number of steps from the
 same state with both codes, alternately, ``--repeats`` times:
 
@@ -43,13 +43,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pypack.bench.benchmark.beds import Bed, build_bed, lattice_gas
+from pypack.bench.benchmark.benchmark import format_machine
 
 import pypack
 from pypack.analysis.contacts import contacts_per_particle, touching_pairs
-from pypack.bench import format_machine
-from pypack.drivers.beds import Bed, build_bed, lattice_gas
 from pypack.export import write_lammps_data
-from pypack.physics import effective_modulus, masses
+from pypack.scene.physics import effective_modulus, masses
 
 #: Multiplier of the tangential damping in the ``tsuji`` law: friction mu F_n for any
 #: sliding speed above mu F_n / (X eta_n), i.e. continuous sliding as in pypack.

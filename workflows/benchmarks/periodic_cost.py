@@ -7,8 +7,9 @@ and with periodic x and y, 5 interleaved repeats, median wall time of the compil
 
 import statistics
 
+from pypack.bench.benchmark.beds import build_bed
+
 import pypack
-from pypack.drivers.beds import build_bed
 
 
 def main() -> None:

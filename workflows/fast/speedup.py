@@ -16,10 +16,11 @@ import statistics
 import time
 from pathlib import Path
 
+from pypack.bench.benchmark.benchmark import format_machine
+
 import pypack
 from pypack.analysis.contacts import contacts_per_particle
-from pypack.bench import format_machine
-from pypack.paper import example_scene
+from pypack.scene.paper import example_scene
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

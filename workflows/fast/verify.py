@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from pypack.study import open_study
+from pypack.study.plan import open_study
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: The issue's bound on |fast mean - exact mean| of phi per cell.

@@ -20,7 +20,7 @@ import numpy as np
 from scipy import stats
 
 import pypack
-from pypack.paper import example_scene
+from pypack.scene.paper import example_scene
 
 
 def main(name: str, packs: int) -> None:

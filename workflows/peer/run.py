@@ -14,7 +14,7 @@ For each seed and rotations on/off, interleaved, three whole packs are built:
   ``workflows/benchmarks/lammps_peer.py``), drag (``fix viscous``), gravity and the floor
   and four side walls (``fix wall/gran granular``), until the bed height by pypack's
   rule ``layers.stop`` reaches ``domain.height``. phi by
-  :func:`pypack.domain.packing_density` from the final state.
+  :func:`pypack.analysis.density.packing_density` from the final state.
 
 README.md in this folder has the mapping, the choices and the findings.
 
@@ -42,16 +42,16 @@ from types import ModuleType
 from typing import Any
 
 import numpy as np
+from pypack.bench.benchmark.beds import Bed
+from pypack.bench.benchmark.benchmark import format_machine
 
 import pypack
-from pypack.bench import format_machine
+from pypack.analysis.density import max_height, packing_density
 from pypack.core import layer_target
-from pypack.domain import max_height, packing_density
-from pypack.drivers.beds import Bed
-from pypack.estimate import estimate
-from pypack.generate import SETTLED_CONTACTS, SETTLED_ENERGY, bed_height, settling_state
-from pypack.paper import example_scene as paper_scene
-from pypack.physics import masses, time_step
+from pypack.packing.estimate import estimate
+from pypack.packing.generate import SETTLED_CONTACTS, SETTLED_ENERGY, bed_height, settling_state
+from pypack.scene.paper import example_scene as paper_scene
+from pypack.scene.physics import masses, time_step
 
 HERE = Path(__file__).resolve().parent
 PEER_SCRIPT = HERE.parent / "benchmarks" / "lammps_peer.py"

@@ -97,8 +97,8 @@ def peak_of(call: Any) -> tuple[Any, dict[str, Any]]:
 def scale_scene(floor: float) -> Any:
     """Example 5.3 on an L x L floor, at the fast settings (``Scene.fast()`` last, so it
     sees the scene it is applied to)."""
-    import pypack.paper
-    base = pypack.paper.example_scene("5.3")
+    import pypack.scene.paper
+    base = pypack.scene.paper.example_scene("5.3")
     return base.replace(**{"domain.length": floor, "domain.width": floor}).fast()
 
 
@@ -121,7 +121,7 @@ def last_stage(pack: Any) -> tuple[Any, Any]:
     ``generate`` passes the whole bed, ``slice(None)`` with none held."""
     import numpy as np
 
-    from pypack.active_zone import stage_split
+    from pypack.packing.active_zone import stage_split
     older = pack.layer < pack.layer.max()
     top = float(np.max(pack.positions[older, -1] + pack.radii[older])) if older.any() else 0.0
     split = stage_split(pack.positions, pack.radii, top, pack.scene)
@@ -147,7 +147,7 @@ def replay_stage(pack: Any, index: Any, held: Any, threads: int) -> None:
     """A short settling stage of the last stage's particles, as ``generate`` runs it
     (views of the whole bed without an active zone, copies of the zone with one)."""
     import pypack
-    from pypack.physics import time_step
+    from pypack.scene.physics import time_step
     scene = pack.scene
     spins = None if pack.spins is None else pack.spins[index]
     pypack.simulate(pack.positions[index], pack.velocities[index], pack.radii[index], scene,
@@ -173,7 +173,7 @@ def child(floor: float, seed: int, threads: int) -> dict[str, Any]:
     import numpy as np
 
     import pypack
-    from pypack.estimate import estimate
+    from pypack.packing.estimate import estimate
     scene = scale_scene(floor)
     # The cost guard of generate measures this build's speed (once, cached) when the
     # work is large: done here, outside the timed part and before the baseline.
@@ -407,7 +407,7 @@ def phase_sentence(r: dict[str, Any]) -> str:
 
 def write_markdown(results: list[dict[str, Any]], rows: list[dict[str, Any]], args: Any,
                    path: Path) -> None:
-    from pypack.bench import format_machine
+    from pypack.bench.benchmark.benchmark import format_machine
     s = results[0]["settings"]
     lines = [
         "# Cost and memory of a whole pack against N (example 5.3, `Scene.fast()`)",

@@ -103,8 +103,8 @@ BETWEEN = "between stages"
 
 def fast_scene(floor: float) -> Any:
     """Example 5.3 on an L x L floor at ``Scene.fast()`` (applied last)."""
-    import pypack.paper
-    base = pypack.paper.example_scene("5.3")
+    import pypack.scene.paper
+    base = pypack.scene.paper.example_scene("5.3")
     return base.replace(**{"domain.length": floor, "domain.width": floor}).fast()
 
 
@@ -112,7 +112,7 @@ def fast_scene(floor: float) -> Any:
 def timed_stages() -> Iterator[list[dict[str, float]]]:
     """While active, every ``simulate`` call that ``generate`` makes is timed; yields the
     list of stage records (``simulate_s``, ``core_s``)."""
-    module = importlib.import_module("pypack.generate")
+    module = importlib.import_module("pypack.packing.generate")
     original = module.simulate
     records: list[dict[str, float]] = []
 
@@ -174,7 +174,7 @@ def profile_target(floor: float, seed: int) -> dict[str, Any]:
     """What the profiled child does: import pypack, then one pack at threads = 1."""
     t0 = time.perf_counter()
     import pypack
-    import pypack.paper
+    import pypack.scene.paper
     imported = time.perf_counter() - t0
     scene = fast_scene(floor)
     t0 = time.perf_counter()
@@ -336,7 +336,7 @@ def profile_lines(counts: Counter[str], rate: int, child: dict[str, Any],
 
 def plain_import_time() -> float:
     """Seconds to import pypack in a fresh interpreter, without a profiler."""
-    code = ("import time; t = time.perf_counter(); import pypack, pypack.paper; "
+    code = ("import time; t = time.perf_counter(); import pypack, pypack.scene.paper; "
             "print(time.perf_counter() - t)")
     out = subprocess.run([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
                          check=True)
@@ -389,7 +389,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.profile_target:
         print(MARK + json.dumps(profile_target(args.floor, args.seed)), flush=True)
         return 0
-    from pypack.bench import format_machine
+    from pypack.bench.benchmark.benchmark import format_machine
     args.out.mkdir(parents=True, exist_ok=True)
     lines = ["# Threads: whole-pack speed-up and profile (example 5.3, `Scene.fast()`)", "",
              f"Command: `{command_line()}`", "", f"Machine: {format_machine()}", "",

@@ -4,11 +4,11 @@ One command::
 
     python workflows/stability/run.py [--quick] [--out DIR]
 
-Every case ends in a *correct pack* (pypack.drivers.checks.check_pack finds no problem),
+Every case ends in a *correct pack* (pypack.testing.checks.check_pack finds no problem),
 a *clear error* (a pypack exception of the expected type naming the parameter, the RSA
 limit or the stable step) or a *finding* (anything else). Sections: stiff contacts; the
-largest stable dt / t_c of a head-on collision (pypack.drivers.collision.energy_ratio)
-and of a settled bed (pypack.drivers.checks.total_energy); extreme sizes and parameters;
+largest stable dt / t_c of a head-on collision (pypack.testing.collision.energy_ratio)
+and of a settled bed (pypack.testing.checks.total_energy); extreme sizes and parameters;
 wrong input. Scenes and case tables: cases.toml; every check: README.md. Outputs
 (results/): limits.md, cases.md, wrong_input.md, findings.md, cases.csv, stable_dt.png.
 """
@@ -33,10 +33,10 @@ from matplotlib.figure import Figure
 
 import pypack
 from pypack.analysis.contacts import contacts_per_particle
-from pypack.drivers.checks import brute_force_pairs, check_pack, total_energy
-from pypack.drivers.collision import energy_ratio, hertz_time
-from pypack.physics import hertz_step, masses, scene_collision_time
-from pypack.scene import set_dotted
+from pypack.scene.container import set_dotted
+from pypack.scene.physics import hertz_step, masses, scene_collision_time
+from pypack.testing.checks import brute_force_pairs, check_pack, total_energy
+from pypack.testing.collision import energy_ratio, hertz_time
 
 HERE = Path(__file__).resolve().parent
 
@@ -396,7 +396,7 @@ def write_reports(out: Path, run: Run, limits: list[str], elapsed: float) -> Non
     heads = {"n": "N", "overlap": "max overlap / r", "settled": "KE/(N m g d)", "z": "Z",
              "cpu_s": "CPU s", "message": "message / failed checks"}
     lines = ["# Stability cases", "",
-             "Checks of a pack (pypack.drivers.checks.check_pack): finite state; no particle "
+             "Checks of a pack (pypack.testing.checks.check_pack): finite state; no particle "
              "through a wall (5% of r); largest pair overlap (brute force) < 5% of the smaller "
              "radius; settled (KE per particle < 1% of m g d); H_d reached; in 2D "
              "0.70 < phi < 0.92 (jammed). See run.py.", ""]

@@ -1,0 +1,514 @@
+"""What a run will cost, from the scene alone, and the guard that refuses or asks first.
+
+:func:`estimate` predicts, before any particle is placed, how many particles and layers
+a scene's pack will have, how many particle-steps its settling stages take, the peak
+memory and the wall time on this build; :func:`check_cost` refuses a run that cannot fit
+(memory, the compiled core's 32-bit counters) and asks for confirmation above an hour.
+:func:`pypack.generate` calls both first.
+
+The counts are upper estimates. The bed is taken to reach the densest packing of the
+paper's reference bounds (docs/model.md §5: 0.9069 for discs in 2D, 0.7405 for spheres in
+3D, rounded to 0.91 and 0.74) over the bulk volume L H_d (L B H_d in 3D); the paper's
+packs reach 0.82-0.87 (2D) and 0.54-0.57 (3D). Each layer holds the particles whose mean
+volume fills the fraction phi0 of its slab (docs/model.md §1), the layer count is what
+reaches the bound, and the particle-steps are the sum over the layers of (particles a stage
+integrates) x (steps per stage): every particle so far, or with an active zone those of
+the layers within its depth. Stages that end early are not foreseen.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import psutil
+
+from .._version import __version__
+from ..errors import ConfirmationRequired, ParameterError
+from ..scene.container import Particles, Scene
+from ..scene.physics import time_step
+
+#: Packing density bound per dimension, the paper's reference bounds rounded up
+#: (docs/model.md §5: 2D hexagonal 0.9069, 3D fcc/hcp 0.7405).
+DENSITY_BOUND = {2: 0.91, 3: 0.74}
+
+#: Peak memory of :func:`pypack.generate` per particle, bytes, one thread, rotations on.
+#: Measured as the peak RSS (ru_maxrss) of a process minus its RSS after importing pypack
+#: and one small pack, on the paper's examples with fast settings: 5.3 on its 1 m floor
+#: (9 711 spheres, +4.1 MB) and on 2.5 m x 2.5 m (60 619 spheres, +28.8 MB), a slope of
+#: 484 B per sphere (326 B of it numpy arrays, by tracemalloc, the rest the core's); 5.1
+#: on L = 40 m (61 116 discs, +20.5 MB), 335 B per disc (276 B numpy). The values below
+#: are these rounded up by about a fifth (deeper beds have a few more contacts; pages
+#: the core allocates but never touches, e.g. most of its neighbour list, are not
+#: counted). They hold the state (positions, velocities, spins, radii, layer index),
+#: the copies on each side of the f2py boundary in cell order and back, the core's work
+#: arrays (forces, moments, masses, inverse masses and radii, reference positions, cell
+#: grid), its neighbour list and per-pair coefficients, the arrays that grow by one layer
+#: at a time, and the contact count of the finished pack.
+MEMORY_PER_PARTICLE = {2: 400, 3: 600}
+#: Memory of a run beyond the per-particle part, bytes (the fit's intercept is near 0).
+MEMORY_FIXED = 4 * 2**20
+#: Memory of a worker process that has imported pypack, bytes (RSS after the import and
+#: one small pack: 128 MB): added for every worker beyond the first.
+PROCESS_MEMORY = 128 * 2**20
+
+#: Entries per particle the core's neighbour list is allocated with (fortran/pypack_cells.f90).
+LIST_ENTRIES_PER_PARTICLE = 8
+#: Largest count of the compiled core's default (32-bit) integers.
+INT32_MAX = 2**31 - 1
+
+#: Runs estimated above this wall time (packs and workers counted) need confirmation, s.
+CONFIRM_SECONDS = 3600.0
+#: Slowest speed assumed when no speed was measured, particle-steps per second: far below
+#: this build's (several million per second on one core). Work below
+#: CONFIRM_SECONDS x this is within an hour however slow the machine, and is not measured.
+FLOOR_SPEED = 1.0e5
+
+#: Steps timed on the speed bed, per dimension (after one untimed warm-up run).
+_SPEED_STEPS = {2: 2000, 3: 800}
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What a pack of a scene will cost: an upper estimate, from the scene alone.
+
+    Attributes
+    ----------
+    n_particles : int
+        Particles at the packing density bound, a whole number of layers.
+    n_layers : int
+        Layers (settling stages) to reach the bound.
+    particles_per_layer : float
+        Particles of one layer: phi0 times the slab volume over the mean particle volume.
+    steps_per_stage : int
+        round(settle_time / dt), the steps of one settling stage (fewer with ke_stop).
+    particle_steps : int
+        Sum over the stages of (particles in the bed) x (steps per stage).
+    memory_bytes : int
+        Peak memory of the run, bytes.
+    list_entries : int
+        Neighbour-list entries the core allocates for the finished bed.
+    time_s : float
+        Wall time, s: particle_steps / speed.
+    speed : float
+        Particle-steps per second used for ``time_s``.
+    speed_measured : bool
+        Whether ``speed`` was measured on this build (else the nominal FLOOR_SPEED).
+    dimension : int
+    threads : int
+    density_bound : float
+        The packing density the counts assume.
+    """
+
+    n_particles: int
+    n_layers: int
+    particles_per_layer: float
+    steps_per_stage: int
+    particle_steps: int
+    memory_bytes: int
+    list_entries: int
+    time_s: float
+    speed: float
+    speed_measured: bool
+    dimension: int
+    threads: int
+    density_bound: float
+
+    def __str__(self) -> str:
+        # Unmeasured, the time is that at the floor speed: an upper bound, said as one.
+        when = (f"~{format_seconds(self.time_s)}" if self.speed_measured else
+                f"at most ~{format_seconds(self.time_s)} (speed not measured)")
+        return (f"estimate: ~{self.n_particles:,} particles, {self.n_layers} layers, "
+                f"{self.steps_per_stage:,} steps per layer, "
+                f"{format_count(self.particle_steps)} particle-steps, {when}, "
+                f"peak ~{format_bytes(self.memory_bytes)}")
+
+
+def format_count(n: float) -> str:
+    """A large count in short scientific notation, e.g. 5.5e8 (plain below 10 000)."""
+    if n < 1e4:
+        return f"{n:.0f}"
+    mantissa, exponent = f"{n:.1e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def format_seconds(seconds: float) -> str:
+    """A duration with its unit, e.g. "45 s", "12 min", "3.1 h", "40 days"."""
+    if not math.isfinite(seconds):
+        return "forever"
+    if seconds < 120.0:
+        return f"{seconds:.2g} s" if seconds < 10.0 else f"{seconds:.0f} s"
+    if seconds < 7200.0:
+        return f"{seconds / 60.0:.0f} min"
+    if seconds < 172800.0:
+        return f"{seconds / 3600.0:.1f} h"
+    days = seconds / 86400.0
+    return f"{days:.0f} days" if days < 1e5 else f"{days:.1e} days"
+
+
+def format_bytes(n: float) -> str:
+    """A byte count with its unit (powers of 1024), e.g. "12 MB", "3.1 GB"."""
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1024.0 or unit == "PB":
+            return f"{n:.0f} {unit}" if n >= 10.0 or unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024.0
+    raise AssertionError("unreachable")
+
+
+def radius_moment(p: Particles, k: int) -> float:
+    """E[r^k] of the size law by number, m^k: r^k for one radius, the raw moment of the
+    truncated Gaussian (the standard recursion of truncated-normal moments), and for the
+    other laws the moment of their number CDF (:class:`pypack.sizes.SizeLaw`)."""
+    if p.distribution == "congruent":
+        return p.radius**k
+    if p.distribution != "gaussian":
+        return p.law.moment(k)
+    mu, sd, lo, hi = p.mean, p.std, p.min, p.max
+    if sd == 0.0 or lo == hi:
+        return (lo if lo == hi else mu) ** k
+    pdf = lambda t: math.exp(-0.5 * t * t) / math.sqrt(2.0 * math.pi)  # noqa: E731
+    cdf = lambda t: 0.5 * (1.0 + math.erf(t / math.sqrt(2.0)))  # noqa: E731
+    a, b = (lo - mu) / sd, (hi - mu) / sd
+    z = cdf(b) - cdf(a)
+    moments = [1.0]
+    for j in range(1, k + 1):
+        prev2 = moments[j - 2] if j >= 2 else 0.0
+        moments.append((j - 1) * sd**2 * prev2 + mu * moments[j - 1]
+                       - sd * (hi ** (j - 1) * pdf(b) - lo ** (j - 1) * pdf(a)) / z)
+    return moments[k]
+
+
+def mean_particle_volume(p: Particles, dimension: int) -> float:
+    """Mean disc area pi E[r^2] (2D, m^2) or sphere volume (4/3) pi E[r^3] (3D, m^3)."""
+    if dimension == 2:
+        return math.pi * radius_moment(p, 2)
+    return 4.0 / 3.0 * math.pi * radius_moment(p, 3)
+
+
+def list_entries_per_particle(scene: Scene, phi: float, *, nearfield: bool = True) -> float:
+    """Neighbour-list pairs per particle in a bed of density phi: half the centres within
+    the list's reach R = max(2 r, cut-off) + skin (docs/model.md §3), phi (R / r)^dim,
+    taken at the mean radius r (without the near-field cut-off if ``nearfield`` is
+    false)."""
+    p, nf = scene.particles, scene.forces.nearfield
+    r = radius_moment(p, 1)
+    cutoff = nf.cutoff if nearfield and nf.active else 0.0
+    reach = max(2.0 * r, cutoff) + scene.dynamics.skin * p.r_max
+    ratio = reach / r          # beyond 1e100 more pairs than any run holds (and a float)
+    return 0.5 * phi * ratio ** scene.domain.dimension if ratio < 1e100 else math.inf
+
+
+def _memory(scene: Scene, n: int, entries: int, threads: int) -> int:
+    """Peak memory of a run of n particles, bytes (see MEMORY_PER_PARTICLE)."""
+    dim = scene.domain.dimension
+    total = MEMORY_FIXED + MEMORY_PER_PARTICLE[dim] * n
+    # A near-field cut-off can make the list longer than the allocation the constant was
+    # measured with; the core doubles it until it fits, and stores 16 B per pair.
+    capacity = LIST_ENTRIES_PER_PARTICLE * n
+    while capacity < entries:
+        capacity *= 2
+    contact_pairs = list_entries_per_particle(scene, DENSITY_BOUND[dim], nearfield=False) * n
+    total += 4 * (capacity - LIST_ENTRIES_PER_PARTICLE * n) + 16 * max(0.0, entries - contact_pairs)
+    if threads > 1:   # per-thread force and moment buffers of the parallel pair loop
+        ns = 1 if dim == 2 else 3
+        total += 8 * (dim + ns) * threads * n
+    return int(total)
+
+
+#: Counts are reported up to this: far beyond what check_cost lets run, and small enough
+#: for a float to hold and divide (a count of a scene in range can be inf or 1e600).
+COUNT_CAP = 2**100
+
+
+def _count(x: float) -> int:
+    """ceil(x), at most COUNT_CAP (also for inf and NaN)."""
+    return math.ceil(x) if x < COUNT_CAP else COUNT_CAP
+
+
+def _work(scene: Scene) -> tuple[int, int, float, int, int]:
+    """(particles, layers, particles per layer, steps per stage, particle-steps)."""
+    d, lay = scene.domain, scene.layers
+    dim = d.dimension
+    area = d.floor_area
+    volume = mean_particle_volume(scene.particles, dim)
+    per_layer = lay.density * area * lay.thickness / volume
+    n_layers = max(1, _count(DENSITY_BOUND[dim] * d.height / (lay.density * lay.thickness)
+                             - 1e-9))
+    n = min(COUNT_CAP, n_layers * _count(per_layer))
+    steps = int(round(scene.dynamics.settle_time / time_step(scene)))
+    # sum over k = 1 ... n_layers of min(k, zone), in closed form
+    zone = _zone_layers(scene)
+    m = min(n_layers, zone)
+    moving_layers = m * (m + 1) // 2 + (n_layers - m) * zone
+    particle_steps = steps * _count(per_layer * moving_layers)
+    # The last layer's longer stage (dynamics.final_settle_time), once, over the zone.
+    extra = max(0.0, scene.dynamics.final_settle_time - scene.dynamics.settle_time)
+    particle_steps += int(round(extra / time_step(scene))) * _count(per_layer * m)
+    return n, n_layers, per_layer, steps, min(COUNT_CAP, particle_steps)
+
+
+def _zone_layers(scene: Scene) -> int:
+    """Layers a stage integrates: all of them, or with ``dynamics.active_depth`` the new one
+    and those whose settled thickness (phi0 h0 / the density bound: the thinnest a layer
+    can become) fits within the depth, plus one the depth cuts through."""
+    depth = scene.dynamics.active_depth
+    if isinstance(depth, str):
+        return 2**62
+    settled = (scene.layers.density * scene.layers.thickness
+               / DENSITY_BOUND[scene.domain.dimension])
+    return 2 + math.ceil(depth * 2.0 * scene.particles.r_max / settled)
+
+
+def estimate(scene: Scene, threads: int = 1, *, measure: bool | None = True) -> Estimate:
+    """The cost of one pack of ``scene``, estimated from the scene alone (nothing is run,
+    unless the speed of this build has to be measured).
+
+    Parameters
+    ----------
+    scene : Scene
+    threads : int
+        OpenMP threads of the run.
+    measure : bool or None
+        True: use this build's speed, measured once (about 1-2 s) and cached on disk
+        (:func:`measured_speed`). False: use the cached speed if there is one, else the
+        nominal FLOOR_SPEED. None: measure only when the work is large enough for the
+        time to matter (above CONFIRM_SECONDS x FLOOR_SPEED particle-steps).
+
+    Returns
+    -------
+    Estimate
+    """
+    if not isinstance(threads, int) or threads < 1:
+        raise ParameterError(f"threads must be an integer >= 1, got {threads!r}")
+    dim = scene.domain.dimension
+    n, n_layers, per_layer, steps, particle_steps = _work(scene)
+    entries = _count(list_entries_per_particle(scene, DENSITY_BOUND[dim]) * n)
+    if measure is None:
+        measure = particle_steps > CONFIRM_SECONDS * FLOOR_SPEED
+    speed = measured_speed(dim, threads) if measure else cached_speed(dim, threads)
+    measured = speed is not None
+    if speed is None:
+        speed = FLOOR_SPEED
+    return Estimate(
+        n_particles=n, n_layers=n_layers, particles_per_layer=per_layer,
+        steps_per_stage=steps, particle_steps=particle_steps,
+        memory_bytes=_memory(scene, n, entries, threads), list_entries=entries,
+        time_s=particle_steps / speed, speed=speed, speed_measured=measured, dimension=dim,
+        threads=threads, density_bound=DENSITY_BOUND[dim])
+
+
+# --------------------------------------------------------------------------------------
+# The speed of this build, measured once and cached on disk
+# --------------------------------------------------------------------------------------
+
+def cache_path() -> Path:
+    """The speed cache: $XDG_CACHE_HOME/pypack/speed.json, else ~/.cache/pypack/speed.json."""
+    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(root) / "pypack" / "speed.json"
+
+
+def _build_key(dimension: int, threads: int) -> str:
+    """The cache key: pypack's version, the compiled module's path, mtime and size, the
+    dimension and the thread count (a rebuilt core is measured again)."""
+    from .. import _core
+
+    path = Path(_core.__file__)
+    st = path.stat()
+    if st.st_size == 0:
+        raise OSError(f"{path} is being rebuilt")
+    return f"{__version__}|{path}|{st.st_mtime_ns}|{st.st_size}|{dimension}D|{threads}t"
+
+
+def _read_cache() -> dict[str, float]:
+    try:
+        data = json.loads(cache_path().read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(data, dict):
+        return {}
+    return {k: float(v) for k, v in data.items()
+            if isinstance(k, str) and isinstance(v, int | float) and not isinstance(v, bool)
+            and math.isfinite(v) and v > 0.0}
+
+
+def cached_speed(dimension: int, threads: int = 1) -> float | None:
+    """This build's cached speed, particle-steps per second, or None (a missing, broken
+    or unreadable cache counts as none)."""
+    try:
+        key = _build_key(dimension, threads)
+    except OSError:
+        return None
+    return _read_cache().get(key)
+
+
+def measured_speed(dimension: int, threads: int = 1) -> float:
+    """This build's speed, particle-steps per second: the cached value, or a new
+    measurement (:func:`measure_speed`) written to the cache. An unwritable cache is
+    ignored (the speed is then measured again next time)."""
+    cached = cached_speed(dimension, threads)
+    if cached is not None:
+        return cached
+    speed = measure_speed(dimension, threads)
+    try:
+        key = _build_key(dimension, threads)
+        # Entries of earlier builds of the same module are dropped.
+        module = key.split("|")[1]
+        data = {k: v for k, v in _read_cache().items()
+                if k.split("|")[1:2] != [module] or k.split("|")[:4] == key.split("|")[:4]}
+        data[key] = speed
+        path = cache_path()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True), encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError:
+        pass
+    return speed
+
+
+def measure_speed(dimension: int, threads: int = 1) -> float:
+    """Particle-steps per second of :func:`pypack.simulate` on a small settled bed of the
+    paper's data (example 5.3 in 3D: about 500 spheres on a 0.25 m floor; example 5.1 in
+    2D: about 660 discs on 0.5 m), rotations, friction and drag on; the best of three
+    timed runs. Takes about 1-2 s (building the bed included).
+
+    Parameters
+    ----------
+    dimension : int
+        2 or 3.
+    threads : int
+        OpenMP threads of the timed runs.
+
+    Returns
+    -------
+    float
+    """
+    from ..bench.beds import bed_scene, lattice_gas, settle_bed
+    from ..core import simulate
+
+    lateral = 0.25 if dimension == 3 else 0.5
+    scene = bed_scene(dimension, lateral)
+    radius = scene.particles.radius
+    n = 500 if dimension == 3 else 660
+    start = lattice_gas(scene.domain.lateral, n, radius, np.random.default_rng(2016))
+    radii = np.full(n, radius)
+    x, v, w = settle_bed(start, radii, scene, fall_time=0.3, rest_time=0.1, threads=1)
+    duration = _SPEED_STEPS[dimension] * time_step(scene)
+    best = 0.0
+    for k in range(4):
+        t0 = time.perf_counter()
+        out = simulate(x, v, radii, scene, duration, spins=w, threads=threads)
+        wall = time.perf_counter() - t0
+        if k > 0:                           # the first run is a warm-up
+            best = max(best, out.info["particle_steps"] / max(wall, 1e-9))
+    return best
+
+
+# --------------------------------------------------------------------------------------
+# The guard
+# --------------------------------------------------------------------------------------
+
+def _tasks(estimates: Estimate | Sequence[Estimate]) -> list[Estimate]:
+    ests = [estimates] if isinstance(estimates, Estimate) else list(estimates)
+    if not ests or not all(isinstance(e, Estimate) for e in ests):
+        raise ParameterError("check_cost needs an Estimate or a non-empty sequence of them")
+    return ests
+
+
+def run_cost(estimates: Estimate | Sequence[Estimate], *, packs: int = 1,
+             workers: int = 1) -> tuple[float, int, int]:
+    """(wall time s, peak memory bytes, packs in all) of ``packs`` packs of each estimate
+    run on ``workers`` processes at once: the time of all packs over min(workers, packs in
+    all), the memory of the largest pack times the packs that run at once (plus a
+    process per extra worker)."""
+    ests = _tasks(estimates)
+    if not isinstance(packs, int) or packs < 1:
+        raise ParameterError(f"packs must be an integer >= 1, got {packs!r}")
+    if not isinstance(workers, int) or workers < 1:
+        raise ParameterError(f"workers must be an integer >= 1, got {workers!r}")
+    total = packs * len(ests)
+    parallel = min(workers, total)
+    seconds = packs * sum(e.time_s for e in ests) / parallel
+    memory = parallel * max(e.memory_bytes for e in ests) + (parallel - 1) * PROCESS_MEMORY
+    return seconds, memory, total
+
+
+def describe_cost(estimates: Estimate | Sequence[Estimate], *, packs: int = 1,
+                  workers: int = 1) -> str:
+    """One line for a run of several packs, e.g. "40 packs on 4 workers: ~2.5 h, peak
+    ~1.2 GB"; the estimate itself for a single pack."""
+    ests = _tasks(estimates)
+    seconds, memory, total = run_cost(ests, packs=packs, workers=workers)
+    if total == 1:
+        return str(ests[0])
+    parallel = min(workers, total)
+    on = f" on {parallel} workers" if parallel > 1 else ""
+    return f"{total} packs{on}: ~{format_seconds(seconds)}, peak ~{format_bytes(memory)}"
+
+
+def check_cost(estimates: Estimate | Sequence[Estimate], *, packs: int = 1, workers: int = 1,
+               yes: bool = False) -> None:
+    """Refuse a run that cannot fit, and ask before a long one.
+
+    Parameters
+    ----------
+    estimates : Estimate or sequence of Estimate
+        One pack's estimate, or one per cell of a study.
+    packs : int
+        Packs of each estimate.
+    workers : int
+        Packs that run at once (worker processes).
+    yes : bool
+        Run even when the estimated wall time is above CONFIRM_SECONDS (1 h).
+
+    Raises
+    ------
+    ParameterError
+        When the memory of the packs that run at once exceeds the machine's available
+        memory (psutil), or a pack does not fit the compiled core's 32-bit counters
+        (steps per stage, particles and neighbour-list entries up to 2^31 - 1). The
+        message holds the estimate.
+    ConfirmationRequired
+        When the estimated wall time exceeds CONFIRM_SECONDS and ``yes`` is false.
+    """
+    ests = _tasks(estimates)
+    seconds, memory, total = run_cost(ests, packs=packs, workers=workers)
+    what = describe_cost(ests, packs=packs, workers=workers)
+    problems = []
+    available = int(psutil.virtual_memory().available)
+    if memory > available:
+        at_once = min(workers, total)
+        problems.append(
+            f"it needs ~{format_bytes(memory)} of memory"
+            + (f" ({at_once} packs at once)" if at_once > 1 else "")
+            + f" but {format_bytes(available)} is available: use a smaller domain "
+              "(domain.length, domain.width, domain.height) or larger particles"
+            + (", or fewer workers" if at_once > 1 else ""))
+    worst = max(ests, key=lambda e: e.steps_per_stage)
+    if worst.steps_per_stage > INT32_MAX:
+        problems.append(
+            f"{worst.steps_per_stage:.3g} steps per settling stage (dynamics.settle_time / "
+            f"dt) exceed {INT32_MAX:,}, the compiled core's 32-bit step count: shorten "
+            "dynamics.settle_time or use a larger dynamics.dt")
+    worst = max(ests, key=lambda e: e.n_particles)
+    limit = INT32_MAX // LIST_ENTRIES_PER_PARTICLE
+    if worst.n_particles > limit or worst.list_entries > INT32_MAX:
+        problems.append(
+            f"~{worst.n_particles:.3g} particles ({worst.list_entries:.3g} neighbour-list "
+            f"entries) exceed the compiled core's 32-bit counts (at most {limit:,} "
+            f"particles, its neighbour list holding {LIST_ENTRIES_PER_PARTICLE} entries "
+            f"per particle, and {INT32_MAX:,} entries): use a smaller domain or larger "
+            "particles")
+    if problems:
+        raise ParameterError(f"cannot run this: {what}; " + "; ".join(problems))
+    if seconds > CONFIRM_SECONDS and not yes:
+        raise ConfirmationRequired(
+            f"this run is long: {what}, above the {format_seconds(CONFIRM_SECONDS)} that "
+            "needs confirmation; pass yes=True (--yes on the command line) to run it, or "
+            "make it cheaper (Scene.fast(), a smaller domain, fewer packs, more workers)")

@@ -1,0 +1,253 @@
+"""Algorithm 1 of the paper (docs/model.md §1): RSA layers settled by gravity until the
+bed reaches the desired height; the :class:`Pack` result."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .._version import __version__
+from ..analysis.contacts import contacts_per_particle
+from ..analysis.density import max_height, packing_density, surface_height
+from ..core import rng_state, simulate
+from ..errors import ParameterError, PypackError, RunInterrupted, UnsettledPackWarning
+from ..scene.container import Scene
+from ..scene.physics import check_load, check_step, masses, time_step
+from .active_zone import stage_split
+from .estimate import check_cost, estimate
+from .layers import LayerPlacer
+from .records import Pack
+
+
+def bed_height(positions: np.ndarray, radii: np.ndarray, scene: Scene) -> float:
+    """Bed height for the stop test, m, by the scene's rule ``layers.stop`` (docs/model.md §1)."""
+    if scene.layers.stop == "max":
+        return max_height(positions, radii)
+    return surface_height(positions, radii, scene)
+
+
+#: A pack counts as settled when its kinetic energy at the end of the last stage is below
+#: this fraction of N m g d (the energy of lifting every particle by one diameter) ...
+SETTLED_ENERGY = 0.02
+#: ... and its particles touch on average at least this many others or a wall.
+SETTLED_CONTACTS = 1.0
+
+
+def settling_state(positions: np.ndarray, radii: np.ndarray, energy: float,
+                   scene: Scene) -> tuple[float, float]:
+    """(KE / (N m g d), contacts per particle) at the end of a run; contacts include walls."""
+    n = radii.size
+    if n == 0:
+        return 0.0, 0.0
+    scale = float(np.mean(masses(radii, scene.particles.density))) * scene.forces.gravity \
+        * 2.0 * float(np.mean(radii)) * n
+    ratio = energy / scale if scale > 0.0 else 0.0
+    return ratio, contacts_per_particle(positions, radii, scene.domain)
+
+
+def _settle_stage(positions: np.ndarray, velocities: np.ndarray, spins: np.ndarray | None,
+                  radii: np.ndarray, top: float, scene: Scene, threads: int,
+                  duration: float) -> dict[str, Any]:
+    """One settling stage of the bed, in place, over the active zone (docs/model.md §3);
+    particles outside the moving part of the zone are left at rest. Returns the stage's
+    info."""
+    split = stage_split(positions, radii, top, scene)
+    if split is None:
+        index = slice(None)
+        held = None
+    else:
+        index, held = split
+    out = simulate(positions[index], velocities[index], radii[index], scene,
+                   duration, spins=None if spins is None else spins[index],
+                   threads=threads, held=held)
+    if split is not None:
+        velocities[:] = 0.0
+        if spins is not None:
+            spins[:] = 0.0
+    positions[index] = out.positions
+    velocities[index] = out.velocities
+    if spins is not None:
+        spins[index] = out.spins
+    return out.info
+
+
+def _progress_bar(enabled: bool, scene: Scene) -> Any:
+    if not enabled or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+    return tqdm(total=round(scene.domain.height, 6), unit="m", desc="pack height",
+                bar_format="{desc}: {bar} {n:.3f}/{total:.3f} m {postfix}", file=sys.stderr)
+
+
+def check_seed(seed: Any) -> None:
+    """Raise ParameterError unless ``seed`` is an integer >= 0 (a Python or NumPy integer,
+    not a bool) or a :class:`numpy.random.SeedSequence`."""
+    if isinstance(seed, np.random.SeedSequence):
+        return
+    if (isinstance(seed, int | np.integer) and not isinstance(seed, bool | np.bool_)
+            and seed >= 0):
+        return
+    raise ParameterError(
+        f"seed must be an integer >= 0 or a numpy.random.SeedSequence, got {seed!r}")
+
+
+def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: bool = False,
+             *, threads: int = 1, max_layers: int | None = None,
+             should_stop: Callable[[], bool] | None = None, yes: bool = False) -> Pack:
+    """Generate one pack by Algorithm 1 (docs/model.md §1).
+
+    Layers are added by RSA in the slab [top, top + h0], where top = max(z + r), and the
+    whole bed is settled by gravity for ``dynamics.settle_time``, until the bed height by
+    ``layers.stop`` reaches ``domain.height``; the layer that completes the bed settles
+    for ``dynamics.final_settle_time`` where that is longer.
+
+    Parameters
+    ----------
+    scene : Scene
+    seed : int or numpy.random.SeedSequence
+        An integer >= 0 (a Python or NumPy integer, not a bool) or a SeedSequence
+        (:func:`check_seed`); the same seed gives the same pack on the same build.
+    progress : bool
+        Show a progress bar (layers, height, simulated time) when stderr is a terminal.
+    threads : int
+        OpenMP threads of the settling stages.
+    max_layers : int, optional
+        Safety bound on the number of layers (default: four times the number a
+        layer of density phi0 that never compacts would need, plus 10).
+    should_stop : callable, optional
+        Asked after every settling stage; when it returns True the run ends with
+        :class:`~pypack.errors.RunInterrupted` (nothing of the unfinished pack is kept).
+    yes : bool
+        Run even when the estimated wall time is above an hour.
+
+    Returns
+    -------
+    Pack
+
+    Raises
+    ------
+    ParameterError
+        Before anything runs, when the scene's own weight presses the contacts beyond
+        ``dynamics.max_overlap`` (:func:`pypack.physics.check_load`), or the run does not
+        fit in memory or in the compiled core's counters (:func:`pypack.estimate.check_cost`).
+    UnstableStepError
+        Before anything runs, when dt is beyond the integrator's stable fraction of the
+        Hertz collision time or beyond the drag limit 2 m_min / c_fluid
+        (:func:`pypack.physics.check_step`); or during the run.
+    ConfirmationRequired
+        When the estimated wall time is above an hour and ``yes`` is false.
+    """
+    check_seed(seed)
+    dim = scene.domain.dimension
+    h0, hd = scene.layers.thickness, scene.domain.height
+    if max_layers is None:
+        max_layers = 4 * math.ceil(hd / (h0 * scene.layers.density)) + 10
+    state = rng_state(seed)
+    placer = LayerPlacer(scene, seed if isinstance(seed, np.random.SeedSequence)
+                         else np.random.SeedSequence(seed))
+    dt = time_step(scene)
+    check_load(scene)
+    check_step(scene, dt)
+    extra = max(0.0, scene.dynamics.final_settle_time - scene.dynamics.settle_time)
+    if scene.dynamics.settle_time < dt:
+        raise ParameterError(
+            f"dynamics.settle_time = {scene.dynamics.settle_time:g} s is shorter than the "
+            f"step dt = {dt:.3g} s: a settling stage would have no step")
+    # The speed is measured (once, cached) only when the work could take long.
+    check_cost(estimate(scene, threads, measure=None), yes=yes)
+    positions = np.zeros((0, dim))
+    velocities = np.zeros((0, dim))
+    radii = np.zeros(0)
+    layer = np.zeros(0, dtype=np.int64)
+    spins = None
+    if scene.dynamics.rotations:
+        spins = np.zeros(0) if dim == 2 else np.zeros((0, 3))
+    log: dict[str, list[float]] = {k: [] for k in
+                                   ("added", "height", "height_max", "kinetic_energy",
+                                    "wall_time", "steps", "tries")}
+    steps = particle_steps = 0
+    overlap = 0.0
+    energy = 0.0
+    top = height = 0.0
+    t_start = time.perf_counter()
+    bar = _progress_bar(progress, scene)
+    try:
+        while height < hd:
+            k = len(log["added"])
+            if k >= max_layers:
+                raise PypackError(
+                    f"the pack did not reach domain.height = {hd:g} m in {max_layers} layers "
+                    f"(bed height {height:.4g} m); check layers.thickness and layers.density")
+            t_layer = time.perf_counter()
+            new_x, new_r, tries = placer.place(positions, radii, top, top + h0, state)
+            positions = np.vstack([positions, new_x])
+            velocities = np.vstack([velocities, np.zeros_like(new_x)])   # new ones at rest
+            radii = np.concatenate([radii, new_r])
+            layer = np.concatenate([layer, np.full(new_r.size, k, dtype=np.int64)])
+            if spins is not None:
+                spins = np.concatenate([spins, np.zeros((new_r.size,) + spins.shape[1:])])
+            info = _settle_stage(positions, velocities, spins, radii, top, scene, threads,
+                                 scene.dynamics.settle_time)
+            height = bed_height(positions, radii, scene)
+            if height >= hd and extra > 0.0:
+                # The layer that completes the bed settles for final_settle_time in all
+                # (docs/model.md §3); a bed that sinks below H_d meanwhile goes on.
+                more = _settle_stage(positions, velocities, spins, radii, top, scene,
+                                     threads, extra)
+                info = {**more, "steps": info["steps"] + more["steps"],
+                        "particle_steps": info["particle_steps"] + more["particle_steps"],
+                        "max_overlap": max(info["max_overlap"], more["max_overlap"])}
+                height = bed_height(positions, radii, scene)
+            steps += info["steps"]
+            particle_steps += info["particle_steps"]
+            overlap = max(overlap, info["max_overlap"])
+            energy = float(info["kinetic_energy"][-1]) if info["kinetic_energy"].size else 0.0
+            top = max_height(positions, radii)
+            for key, value in (("added", new_r.size), ("height", height), ("height_max", top),
+                               ("kinetic_energy", energy),
+                               ("wall_time", time.perf_counter() - t_layer),
+                               ("steps", info["steps"]), ("tries", tries)):
+                log[key].append(value)
+            if should_stop is not None and height < hd and should_stop():
+                raise RunInterrupted(
+                    f"stopped on request after layer {k + 1} (bed height {height:.4g} m of "
+                    f"{hd:g} m); the pack is not finished")
+            if bar is not None:
+                bar.n = round(min(height, hd), 6)
+                bar.set_postfix_str(f"layer {k + 1}, N={radii.size}, "
+                                    f"t={(k + 1) * scene.dynamics.settle_time:g} s simulated")
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t_start
+    phi = packing_density(positions, radii, scene)
+    ke_ratio, contacts = settling_state(positions, radii, energy, scene)
+    settled = ke_ratio < SETTLED_ENERGY and contacts >= SETTLED_CONTACTS
+    if not settled:
+        warnings.warn(
+            f"the pack is not settled at the end of the last stage: kinetic energy "
+            f"{ke_ratio:.3g} N m g d (settled: < {SETTLED_ENERGY}), {contacts:.2f} contacts "
+            f"per particle (settled: >= {SETTLED_CONTACTS}); check dynamics.settle_time, "
+            "the damping, the drag and the near-field force", UnsettledPackWarning,
+            stacklevel=2)
+    seed_int = int(seed.entropy) if isinstance(seed, np.random.SeedSequence) else int(seed)
+    spawn_key = list(seed.spawn_key) if isinstance(seed, np.random.SeedSequence) else []
+    info_out = {
+        "n_particles": int(radii.size), "n_layers": len(log["added"]), "height": height,
+        "height_max": top, "wall_time_s": wall, "steps": steps,
+        "particle_steps": particle_steps, "max_overlap": overlap, "kinetic_energy": energy,
+        "dt": dt, "seed": seed_int, "spawn_key": spawn_key, "version": __version__,
+        "stop": scene.layers.stop, "threads": threads, "settled": settled,
+        "ke_ratio": ke_ratio, "contacts_per_particle": contacts,
+        "placement": scene.layers.placement, "radii_not_placed": int(placer.carried.size),
+    }
+    layers = {k: np.asarray(v, dtype=np.float64 if k in ("height", "height_max",
+                                                           "kinetic_energy", "wall_time")
+                            else np.int64) for k, v in log.items()}
+    return Pack(scene, positions, radii, velocities, spins, layer, phi, info_out, layers)
