@@ -79,15 +79,18 @@ def _log(message: str) -> None:
 
 
 def _run_pack(args: argparse.Namespace, scene: Any) -> int:
+    from .bench.speed import measured_speed, needs_speed
     from .packing.estimate import check_cost, estimate
     from .packing.generate import generate
 
-    est = estimate(scene, args.threads, measure=None)
+    est = estimate(scene, args.threads)
+    if needs_speed([est]):            # measured once per build, then stored
+        est = estimate(scene, args.threads,
+                       speed=measured_speed(scene.domain.dimension, args.threads))
     print(est, flush=True)
-    # generate() checks the cost itself; it is told that the user's answer is in already.
     check_cost(est, yes=args.yes)
     pack = generate(scene, seed=args.seed, progress=not args.quiet, threads=args.threads,
-                    yes=True)
+                    cost=est)           # checked here: generate() does not check again
     info = pack.info
     dim = scene.domain.dimension
     unit = "m^2" if dim == 2 else "m^3"
@@ -176,23 +179,25 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 def _confirm_study(args: argparse.Namespace, scenes: dict[Any, Any], todo: list[Any]) -> None:
     """Print the cost of the packs that will run (on resume only those) and refuse or ask
-    as :func:`pypack.estimate.check_cost` does."""
-    from .packing.estimate import CONFIRM_SECONDS, FLOOR_SPEED, check_cost, describe_cost, estimate
+    as :func:`pypack.packing.estimate.check_cost` does."""
+    from .bench.speed import measured_speed, needs_speed
+    from .packing.estimate import check_cost, describe_cost, estimate
 
     counts: dict[Any, int] = {}
     for task in todo:
         counts[task.cell_index] = counts.get(task.cell_index, 0) + 1
 
-    def per_pack(measure: bool) -> list[Any]:
-        ests = {i: estimate(scenes[i], args.threads, measure=measure) for i in counts}
+    def per_pack(speeds: dict[int, float] | None) -> list[Any]:
+        ests = {i: estimate(scenes[i], args.threads, speed=speeds and
+                            speeds[scenes[i].domain.dimension]) for i in counts}
         return [ests[i] for i, n in counts.items() for _ in range(n)]
 
-    # The speed is measured (once per dimension, cached) when the whole study's work could
-    # take long, even where each pack alone is small.
-    ests = per_pack(False)
-    work = sum(e.particle_steps for e in ests)
-    if work > CONFIRM_SECONDS * FLOOR_SPEED and not all(e.speed_measured for e in ests):
-        ests = per_pack(True)
+    # The speed is measured (once per dimension and build, then stored) when the whole
+    # study's work could take long, even where each pack alone is small.
+    ests = per_pack(None)
+    if needs_speed(ests):
+        ests = per_pack({d: measured_speed(d, args.threads) for d in
+                         {scenes[i].domain.dimension for i in counts}})
     line = describe_cost(ests, workers=args.workers)
     print(line if line.startswith("estimate") else f"estimate: {line}", flush=True)
     check_cost(ests, workers=args.workers, yes=args.yes)

@@ -19,8 +19,10 @@ import pytest
 from conftest import small_scene
 
 import pypack
+from pypack.bench import speed as S
 from pypack.errors import ConfirmationRequired, ParameterError, UnstableStepError
 from pypack.packing import estimate as E
+from pypack.packing import speed_cache as C
 from pypack.scene.paper import example_scene
 from pypack.scene.physics import LOAD_SAFETY, check_load, static_overlaps
 
@@ -39,8 +41,8 @@ def cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 def speed(cache: Path, monkeypatch: pytest.MonkeyPatch) -> float:
     """A cache holding SPEED for this build, 2D and 3D, 1 and 2 threads; measuring fails."""
     cache.parent.mkdir(parents=True)
-    cache.write_text(json.dumps({E._build_key(d, t): SPEED for d in (2, 3) for t in (1, 2)}))
-    monkeypatch.setattr(E, "measure_speed", _no_measuring)
+    cache.write_text(json.dumps({C.build_key(d, t): SPEED for d in (2, 3) for t in (1, 2)}))
+    monkeypatch.setattr(S, "measure_speed", _no_measuring)
     return SPEED
 
 
@@ -61,7 +63,7 @@ def made(**changes: Any) -> E.Estimate:
         "n_particles": 1000, "n_layers": 10, "particles_per_layer": 100.0,
         "steps_per_stage": 10_000, "particle_steps": 5.5e7, "memory_bytes": 10 * 2**20,
         "list_entries": 4000, "time_s": 10.0, "speed": 5.5e6, "speed_measured": True,
-        "dimension": 2, "threads": 1, "density_bound": 0.91}
+        "dimension": 2, "threads": 1, "density_bound": 0.91, "dt": 1e-5}
     values.update(changes)
     return E.Estimate(**values)
 
@@ -155,14 +157,15 @@ def test_nearfield_cutoff_lengthens_the_neighbour_list(speed: float) -> None:
 def test_speed_is_measured_once_then_read_from_the_cache(
         cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     calls = []
-    monkeypatch.setattr(E, "measure_speed", lambda d, t=1: calls.append((d, t)) or 1.23e6)
-    assert E.cached_speed(2) is None
-    assert E.measured_speed(2) == 1.23e6
-    assert E.measured_speed(2) == 1.23e6
+    monkeypatch.setattr(S, "measure_speed", lambda d, t=1: calls.append((d, t)) or 1.23e6)
+    assert C.cached_speed(2) is None
+    assert S.measured_speed(2) == 1.23e6
+    assert S.measured_speed(2) == 1.23e6
     assert calls == [(2, 1)]
+    assert C.cached_speed(2) == 1.23e6
     data = json.loads(cache.read_text())
-    assert data == {E._build_key(2, 1): 1.23e6}
-    key = E._build_key(2, 1)
+    assert data == {C.build_key(2, 1): 1.23e6}
+    key = C.build_key(2, 1)
     assert key.startswith(pypack.__version__ + "|") and key.endswith("|2D|1t")
     assert f"|{Path(pypack._core.__file__).stat().st_size}|" in key
 
@@ -170,14 +173,14 @@ def test_speed_is_measured_once_then_read_from_the_cache(
 def test_entries_of_earlier_builds_are_dropped(cache: Path,
                                               monkeypatch: pytest.MonkeyPatch) -> None:
     """A rebuilt module (other mtime) replaces its old entry; other installs' stay."""
-    key = E._build_key(2, 1)
+    key = C.build_key(2, 1)
     version, module, mtime, size, rest = key.split("|", 4)
     old = "|".join([version, module, "1", size, rest])
     other = "|".join([version, "/elsewhere/_core.so", mtime, size, rest])
     cache.parent.mkdir(parents=True)
     cache.write_text(json.dumps({old: 1.0e6, other: 2.0e6}))
-    monkeypatch.setattr(E, "measure_speed", lambda d, t=1: 3.0e6)
-    assert E.measured_speed(2) == 3.0e6
+    monkeypatch.setattr(S, "measure_speed", lambda d, t=1: 3.0e6)
+    assert S.measured_speed(2) == 3.0e6
     assert json.loads(cache.read_text()) == {other: 2.0e6, key: 3.0e6}
 
 
@@ -186,38 +189,60 @@ def test_broken_cache_is_ignored_and_replaced(cache: Path, monkeypatch: pytest.M
                                               content: str) -> None:
     cache.parent.mkdir(parents=True)
     cache.write_text(content)
-    monkeypatch.setattr(E, "measure_speed", lambda d, t=1: 2.0e6)
-    assert E.cached_speed(3) is None
-    assert E.measured_speed(3) == 2.0e6
-    assert E.cached_speed(3) == 2.0e6
+    monkeypatch.setattr(S, "measure_speed", lambda d, t=1: 2.0e6)
+    assert C.cached_speed(3) is None
+    assert S.measured_speed(3) == 2.0e6
+    assert C.cached_speed(3) == 2.0e6
 
 
 def test_unwritable_cache_is_ignored(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     blocker = tmp_path / "a-file"
     blocker.write_text("")
     monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))      # pypack/ cannot be made in it
-    monkeypatch.setattr(E, "measure_speed", lambda d, t=1: 3.0e6)
-    assert E.measured_speed(2) == 3.0e6
-    assert E.cached_speed(2) is None
+    monkeypatch.setattr(S, "measure_speed", lambda d, t=1: 3.0e6)
+    assert S.measured_speed(2) == 3.0e6
+    assert C.cached_speed(2) is None
 
 
 def test_small_pack_is_not_measured(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """generate on a few hundred discs with an empty cache runs without measuring."""
-    monkeypatch.setattr(E, "measure_speed", _no_measuring)
+    monkeypatch.setattr(S, "measure_speed", _no_measuring)
     s = small_scene(2)
-    est = E.estimate(s, measure=None)
+    est = E.estimate(s)
+    assert not S.needs_speed([est])
     assert not est.speed_measured and est.speed == E.FLOOR_SPEED
     assert f"at most ~{E.format_seconds(est.time_s)} (speed not measured)" in str(est)
     pack = pypack.generate(s, 0)
     assert pack.info["n_particles"] <= est.n_particles
 
 
+def test_a_given_speed_is_the_estimates_and_a_bad_one_is_named(cache: Path) -> None:
+    s = small_scene(2)
+    est = E.estimate(s, speed=2.0e6)
+    assert est.speed_measured and est.speed == 2.0e6
+    assert est.time_s == pytest.approx(est.particle_steps / 2.0e6)
+    for bad in (0.0, -1.0, math.nan, math.inf, "fast"):
+        with pytest.raises(ParameterError, match=r"^speed must be a number > 0"):
+            E.estimate(s, speed=bad)
+
+
+def test_the_library_never_measures(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """generate() of a scene whose work is above the floor's hour, with no stored speed,
+    asks for confirmation (the time at the floor speed) instead of running a benchmark."""
+    monkeypatch.setattr(S, "measure_speed", _no_measuring)
+    big = example_scene("5.3")
+    est = E.estimate(big)
+    assert S.needs_speed([est]) and not est.speed_measured
+    with pytest.raises(ConfirmationRequired, match="speed not measured"):
+        pypack.generate(big, 0)
+
+
 def test_measured_speed_is_plausible(cache: Path) -> None:
     """A real measurement (about a second): millions of particle-steps per second on this
     build, and never below the floor the guard assumes."""
-    speed = E.measured_speed(2)
+    speed = S.measured_speed(2)
     assert E.FLOOR_SPEED < speed < 1e10
-    assert E.cached_speed(2) == speed
+    assert C.cached_speed(2) == speed
 
 
 # --------------------------------------------------------------------------------------
@@ -420,8 +445,8 @@ def test_active_zone_counts_only_the_layers_within_its_depth():
     layers, so a stage integrates at most 2 + 5 = 7 layers; the sum over the 15 estimated
     layers is 1 + 2 + ... + 7 + 8 x 7 = 84 layer-stages instead of 120."""
     scene = example_scene("5.3")
-    full = E.estimate(scene, measure=False)
-    zone = E.estimate(scene.replace(**{"dynamics.active_depth": 4.0}), measure=False)
+    full = E.estimate(scene, )
+    zone = E.estimate(scene.replace(**{"dynamics.active_depth": 4.0}), )
     assert full.n_layers == zone.n_layers == 15
     steps = full.steps_per_stage
     # particle-steps = steps x ceil(particles per layer x layer-stages): within one particle

@@ -358,7 +358,7 @@ def test_the_estimate_of_an_auto_step_beyond_double_precision_names_the_keys(
 
     with pytest.raises(ParameterError, match=r"in double precision for .*"
                                              + list(changes)[0].replace(".", r"\.")):
-        estimate(small(changes), measure=False)
+        estimate(small(changes))
 
 
 @pytest.mark.parametrize("changes", [

@@ -4,7 +4,9 @@
 a scene's pack will have, how many particle-steps its settling stages take, the peak
 memory and the wall time on this build; :func:`check_cost` refuses a run that cannot fit
 (memory, the compiled core's 32-bit counters) and asks for confirmation above an hour.
-:func:`pypack.generate` calls both first.
+:func:`pypack.generate` calls both first, unless its caller has (the command line does).
+The speed is a number the caller brings, measured by :mod:`pypack.bench.speed` (the
+library runs no benchmark); without one, the stored measurement or a nominal floor.
 
 The counts are upper estimates. The bed is taken to reach the densest packing of the
 paper's reference bounds (docs/model.md §5: 0.9069 for discs in 2D, 0.7405 for spheres in
@@ -18,21 +20,16 @@ the layers within its depth. Stages that end early are not foreseen.
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
-import numpy as np
 import psutil
 
-from .._version import __version__
 from ..errors import ConfirmationRequired, ParameterError
 from ..scene.container import Particles, Scene
 from ..scene.physics import time_step
+from .speed_cache import cached_speed
 
 #: Packing density bound per dimension, the paper's reference bounds rounded up
 #: (docs/model.md §5: 2D hexagonal 0.9069, 3D fcc/hcp 0.7405).
@@ -70,10 +67,6 @@ CONFIRM_SECONDS = 3600.0
 #: CONFIRM_SECONDS x this is within an hour however slow the machine, and is not measured.
 FLOOR_SPEED = 1.0e5
 
-#: Steps timed on the speed bed, per dimension (after one untimed warm-up run).
-_SPEED_STEPS = {2: 2000, 3: 800}
-
-
 @dataclass(frozen=True)
 class Estimate:
     """What a pack of a scene will cost: an upper estimate, from the scene alone.
@@ -104,6 +97,8 @@ class Estimate:
     threads : int
     density_bound : float
         The packing density the counts assume.
+    dt : float
+        The time step of the run, s (:func:`pypack.scene.physics.time_step`).
     """
 
     n_particles: int
@@ -119,6 +114,7 @@ class Estimate:
     dimension: int
     threads: int
     density_bound: float
+    dt: float
 
     def __str__(self) -> str:
         # Unmeasured, the time is that at the floor speed: an upper bound, said as one.
@@ -231,7 +227,7 @@ def _count(x: float) -> int:
     return math.ceil(x) if x < COUNT_CAP else COUNT_CAP
 
 
-def _work(scene: Scene) -> tuple[int, int, float, int, int]:
+def _work(scene: Scene, dt: float) -> tuple[int, int, float, int, int]:
     """(particles, layers, particles per layer, steps per stage, particle-steps)."""
     d, lay = scene.domain, scene.layers
     dim = d.dimension
@@ -241,7 +237,7 @@ def _work(scene: Scene) -> tuple[int, int, float, int, int]:
     n_layers = max(1, _count(DENSITY_BOUND[dim] * d.height / (lay.density * lay.thickness)
                              - 1e-9))
     n = min(COUNT_CAP, n_layers * _count(per_layer))
-    steps = int(round(scene.dynamics.settle_time / time_step(scene)))
+    steps = int(round(scene.dynamics.settle_time / dt))
     # sum over k = 1 ... n_layers of min(k, zone), in closed form
     zone = _zone_layers(scene)
     m = min(n_layers, zone)
@@ -249,7 +245,7 @@ def _work(scene: Scene) -> tuple[int, int, float, int, int]:
     particle_steps = steps * _count(per_layer * moving_layers)
     # The last layer's longer stage (dynamics.final_settle_time), once, over the zone.
     extra = max(0.0, scene.dynamics.final_settle_time - scene.dynamics.settle_time)
-    particle_steps += int(round(extra / time_step(scene))) * _count(per_layer * m)
+    particle_steps += int(round(extra / dt)) * _count(per_layer * m)
     return n, n_layers, per_layer, steps, min(COUNT_CAP, particle_steps)
 
 
@@ -265,20 +261,23 @@ def _zone_layers(scene: Scene) -> int:
     return 2 + math.ceil(depth * 2.0 * scene.particles.r_max / settled)
 
 
-def estimate(scene: Scene, threads: int = 1, *, measure: bool | None = True) -> Estimate:
-    """The cost of one pack of ``scene``, estimated from the scene alone (nothing is run,
-    unless the speed of this build has to be measured).
+def estimate(scene: Scene, threads: int = 1, *, speed: float | None = None,
+             dt: float | None = None) -> Estimate:
+    """The cost of one pack of ``scene``, estimated from the scene alone (nothing is run).
 
     Parameters
     ----------
     scene : Scene
     threads : int
         OpenMP threads of the run.
-    measure : bool or None
-        True: use this build's speed, measured once (about 1-2 s) and cached on disk
-        (:func:`measured_speed`). False: use the cached speed if there is one, else the
-        nominal FLOOR_SPEED. None: measure only when the work is large enough for the
-        time to matter (above CONFIRM_SECONDS x FLOOR_SPEED particle-steps).
+    speed : float, optional
+        This build's particle-steps per second with ``threads`` threads, as measured by
+        :func:`pypack.bench.speed.measured_speed`. Default: the speed stored by an earlier
+        measurement (:mod:`pypack.packing.speed_cache`), else the nominal FLOOR_SPEED (the
+        time is then an upper bound).
+    dt : float, optional
+        The run's time step, when the caller has it; default
+        :func:`pypack.scene.physics.time_step` of the scene.
 
     Returns
     -------
@@ -286,12 +285,17 @@ def estimate(scene: Scene, threads: int = 1, *, measure: bool | None = True) -> 
     """
     if not isinstance(threads, int) or threads < 1:
         raise ParameterError(f"threads must be an integer >= 1, got {threads!r}")
+    if speed is not None and not (isinstance(speed, int | float) and math.isfinite(speed)
+                                  and speed > 0.0):
+        raise ParameterError(f"speed must be a number > 0 (particle-steps per second), "
+                             f"got {speed!r}")
     dim = scene.domain.dimension
-    n, n_layers, per_layer, steps, particle_steps = _work(scene)
+    if dt is None:
+        dt = time_step(scene)
+    n, n_layers, per_layer, steps, particle_steps = _work(scene, dt)
     entries = _count(list_entries_per_particle(scene, DENSITY_BOUND[dim]) * n)
-    if measure is None:
-        measure = particle_steps > CONFIRM_SECONDS * FLOOR_SPEED
-    speed = measured_speed(dim, threads) if measure else cached_speed(dim, threads)
+    if speed is None:
+        speed = cached_speed(dim, threads)
     measured = speed is not None
     if speed is None:
         speed = FLOOR_SPEED
@@ -300,114 +304,7 @@ def estimate(scene: Scene, threads: int = 1, *, measure: bool | None = True) -> 
         steps_per_stage=steps, particle_steps=particle_steps,
         memory_bytes=_memory(scene, n, entries, threads), list_entries=entries,
         time_s=particle_steps / speed, speed=speed, speed_measured=measured, dimension=dim,
-        threads=threads, density_bound=DENSITY_BOUND[dim])
-
-
-# --------------------------------------------------------------------------------------
-# The speed of this build, measured once and cached on disk
-# --------------------------------------------------------------------------------------
-
-def cache_path() -> Path:
-    """The speed cache: $XDG_CACHE_HOME/pypack/speed.json, else ~/.cache/pypack/speed.json."""
-    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(root) / "pypack" / "speed.json"
-
-
-def _build_key(dimension: int, threads: int) -> str:
-    """The cache key: pypack's version, the compiled module's path, mtime and size, the
-    dimension and the thread count (a rebuilt core is measured again)."""
-    from .. import _core
-
-    path = Path(_core.__file__)
-    st = path.stat()
-    if st.st_size == 0:
-        raise OSError(f"{path} is being rebuilt")
-    return f"{__version__}|{path}|{st.st_mtime_ns}|{st.st_size}|{dimension}D|{threads}t"
-
-
-def _read_cache() -> dict[str, float]:
-    try:
-        data = json.loads(cache_path().read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
-    if not isinstance(data, dict):
-        return {}
-    return {k: float(v) for k, v in data.items()
-            if isinstance(k, str) and isinstance(v, int | float) and not isinstance(v, bool)
-            and math.isfinite(v) and v > 0.0}
-
-
-def cached_speed(dimension: int, threads: int = 1) -> float | None:
-    """This build's cached speed, particle-steps per second, or None (a missing, broken
-    or unreadable cache counts as none)."""
-    try:
-        key = _build_key(dimension, threads)
-    except OSError:
-        return None
-    return _read_cache().get(key)
-
-
-def measured_speed(dimension: int, threads: int = 1) -> float:
-    """This build's speed, particle-steps per second: the cached value, or a new
-    measurement (:func:`measure_speed`) written to the cache. An unwritable cache is
-    ignored (the speed is then measured again next time)."""
-    cached = cached_speed(dimension, threads)
-    if cached is not None:
-        return cached
-    speed = measure_speed(dimension, threads)
-    try:
-        key = _build_key(dimension, threads)
-        # Entries of earlier builds of the same module are dropped.
-        module = key.split("|")[1]
-        data = {k: v for k, v in _read_cache().items()
-                if k.split("|")[1:2] != [module] or k.split("|")[:4] == key.split("|")[:4]}
-        data[key] = speed
-        path = cache_path()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(data, indent=1, sort_keys=True), encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError:
-        pass
-    return speed
-
-
-def measure_speed(dimension: int, threads: int = 1) -> float:
-    """Particle-steps per second of :func:`pypack.simulate` on a small settled bed of the
-    paper's data (example 5.3 in 3D: about 500 spheres on a 0.25 m floor; example 5.1 in
-    2D: about 660 discs on 0.5 m), rotations, friction and drag on; the best of three
-    timed runs. Takes about 1-2 s (building the bed included).
-
-    Parameters
-    ----------
-    dimension : int
-        2 or 3.
-    threads : int
-        OpenMP threads of the timed runs.
-
-    Returns
-    -------
-    float
-    """
-    from ..bench.beds import bed_scene, lattice_gas, settle_bed
-    from ..core import simulate
-
-    lateral = 0.25 if dimension == 3 else 0.5
-    scene = bed_scene(dimension, lateral)
-    radius = scene.particles.radius
-    n = 500 if dimension == 3 else 660
-    start = lattice_gas(scene.domain.lateral, n, radius, np.random.default_rng(2016))
-    radii = np.full(n, radius)
-    x, v, w = settle_bed(start, radii, scene, fall_time=0.3, rest_time=0.1, threads=1)
-    duration = _SPEED_STEPS[dimension] * time_step(scene)
-    best = 0.0
-    for k in range(4):
-        t0 = time.perf_counter()
-        out = simulate(x, v, radii, scene, duration, spins=w, threads=threads)
-        wall = time.perf_counter() - t0
-        if k > 0:                           # the first run is a warm-up
-            best = max(best, out.info["particle_steps"] / max(wall, 1e-9))
-    return best
+        threads=threads, density_bound=DENSITY_BOUND[dim], dt=dt)
 
 
 # --------------------------------------------------------------------------------------

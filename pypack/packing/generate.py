@@ -20,7 +20,7 @@ from ..errors import ParameterError, PypackError, RunInterrupted, UnsettledPackW
 from ..scene.container import Scene
 from ..scene.physics import check_load, check_step, masses, time_step
 from .active_zone import stage_split
-from .estimate import check_cost, estimate
+from .estimate import Estimate, check_cost, estimate
 from .layers import LayerPlacer
 from .records import Pack
 
@@ -99,7 +99,8 @@ def check_seed(seed: Any) -> None:
 
 def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: bool = False,
              *, threads: int = 1, max_layers: int | None = None,
-             should_stop: Callable[[], bool] | None = None, yes: bool = False) -> Pack:
+             should_stop: Callable[[], bool] | None = None, yes: bool = False,
+             speed: float | None = None, cost: Estimate | None = None) -> Pack:
     """Generate one pack by Algorithm 1 (docs/model.md §1).
 
     Layers are added by RSA in the slab [top, top + h0], where top = max(z + r), and the
@@ -125,6 +126,14 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         :class:`~pypack.errors.RunInterrupted` (nothing of the unfinished pack is kept).
     yes : bool
         Run even when the estimated wall time is above an hour.
+    speed : float, optional
+        This build's particle-steps per second for the cost estimate
+        (:func:`pypack.bench.speed.measured_speed`); default: the stored measurement, else a
+        nominal floor (:func:`pypack.packing.estimate.estimate`). Nothing is measured here.
+    cost : Estimate, optional
+        This run's estimate, already checked by the caller with
+        :func:`~pypack.packing.estimate.check_cost` (the command line does): it is not
+        estimated or checked again.
 
     Returns
     -------
@@ -151,7 +160,10 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     state = rng_state(seed)
     placer = LayerPlacer(scene, seed if isinstance(seed, np.random.SeedSequence)
                          else np.random.SeedSequence(seed))
-    dt = time_step(scene)
+    if cost is not None and not (isinstance(cost, Estimate) and cost.threads == threads):
+        raise ParameterError(f"cost must be the Estimate of this run (threads = {threads}), "
+                             f"got {cost!r}")
+    dt = time_step(scene) if cost is None else cost.dt       # the run's one step
     check_load(scene)
     check_step(scene, dt)
     extra = max(0.0, scene.dynamics.final_settle_time - scene.dynamics.settle_time)
@@ -159,8 +171,8 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         raise ParameterError(
             f"dynamics.settle_time = {scene.dynamics.settle_time:g} s is shorter than the "
             f"step dt = {dt:.3g} s: a settling stage would have no step")
-    # The speed is measured (once, cached) only when the work could take long.
-    check_cost(estimate(scene, threads, measure=None), yes=yes)
+    if cost is None:
+        check_cost(estimate(scene, threads, speed=speed, dt=dt), yes=yes)
     positions = np.zeros((0, dim))
     velocities = np.zeros((0, dim))
     radii = np.zeros(0)
