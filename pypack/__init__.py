@@ -27,14 +27,14 @@ if TYPE_CHECKING:
     from .packing.generate import generate
     from .packing.records import Pack, State
     from .scene.container import Scene
-    from .study.plan import open_study, run_study
+    from .study.run import open_study, run_study
 
 #: Public name -> the module that defines it (a subpackage: the name is the module).
 _LAZY = {
     "analysis": ".analysis", "export": ".export",
     "neighbour_pairs": ".core", "simulate": ".core", "generate": ".packing.generate",
     "Pack": ".packing.records", "State": ".packing.records", "Scene": ".scene.container",
-    "open_study": ".study.plan", "run_study": ".study.plan",
+    "open_study": ".study.run", "run_study": ".study.run",
 }
 
 __all__ = [

@@ -49,7 +49,8 @@ def _integer(low: int, what: str = "") -> Callable[[str], int]:
 
 
 def _cmd_pack(args: argparse.Namespace) -> int:
-    from .files.durable import OutputError, check_output, pack_size_bound, same_file
+    from .files.durable import OutputError, check_output, same_file
+    from .files.schema import pack_size_bound
     from .scene.container import Scene
 
     scene = Scene.from_toml(args.scene)
@@ -123,7 +124,7 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
 def _study_inputs(path: str) -> list[str]:
     """The study TOML and every base scene it names, each checked to be a readable TOML
     file (a syntax error is reported with its file, line and column)."""
-    from .scene.container import load_toml
+    from .formats import load_toml
 
     data = load_toml(path, "a study TOML file")
     root = Path(path).parent
@@ -144,8 +145,9 @@ def _study_inputs(path: str) -> list[str]:
 def _cmd_study(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .files.durable import OutputError, check_output, pack_size_bound
-    from .study.plan import Study, parts_dir, run_study, summary
+    from .files.durable import OutputError, check_output
+    from .files.schema import pack_size_bound
+    from .study import Study, parts_dir, run_study, summary
 
     inputs = _study_inputs(args.study)
     study = Study.from_toml(args.study)
@@ -204,7 +206,7 @@ def _confirm_study(args: argparse.Namespace, scenes: dict[Any, Any], todo: list[
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .files.durable import open_pypack_dataset
+    from .files.schema import open_pypack_dataset
     from .study.report import check_report_folder, write_report
 
     ds = open_pypack_dataset(args.study, "study")
@@ -273,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stop", choices=("surface", "max"), help="override layers.stop")
     p.add_argument("--fast", action="store_true",
                    help="Scene.fast(): 0.5 s settling per layer, skin 0.4 r_max, "
-                        "dt = t_c/3.2 (README, \"Only what moves\")")
+                        "dt = t_c/3.2 (docs/performance.md, \"Scene.fast() re-derived\")")
     p.add_argument("--threads", type=positive, default=1,
                    help="OpenMP threads, >= 1 (default 1)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

@@ -70,7 +70,7 @@ def long_study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Any]:
     test that stops, kills or resumes a study."""
     from test_study_faults import N_LONG, write_study
 
-    from pypack.study.plan import run_study
+    from pypack.study import run_study
 
     folder = tmp_path_factory.mktemp("long")
     path = write_study(folder, packs=N_LONG // 4, height=0.1, settle=1.0)

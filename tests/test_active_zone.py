@@ -169,7 +169,7 @@ def _zone_scenes() -> dict[int, pypack.Scene]:
 #: diameters on _zone_scenes(), against the whole bed on the same seeds: the measured mean
 #: shift plus 3 standard errors of a 3-pack mean. Measured over seeds 0-9 (10 packs each):
 #: 2D mean -0.004, sd 0.013 per pack (the chaos of a 207-disc pack); 3D mean -0.003, sd
-#: 0.0025. On the paper's examples the zone lowers phi more (README, "Only what moves").
+#: 0.0025. On the paper's examples the zone lowers phi more (docs/performance.md, "Only what moves").
 ZONE_PHI_BOUND = {2: 0.004 + 3 * 0.013 / math.sqrt(3), 3: 0.003 + 3 * 0.0025 / math.sqrt(3)}
 
 

@@ -526,10 +526,10 @@ def test_random_2d_pack_in_the_literature_range() -> None:
 
 
 def test_pack_measures(scene2d: pypack.Scene, pack3d: pypack.Pack) -> None:
-    m2 = pypack.study.ensemble.pack_measures(pypack.generate(scene2d, seed=1))
+    m2 = pypack.analysis.measures.pack_measures(pypack.generate(scene2d, seed=1))
     assert set(m2) == {"coordination", "coordination_no_rattlers", "rattler_fraction",
                        "fabric_anisotropy", "psi6", "psi6_global", "crystalline_fraction"}
-    m3 = pypack.study.ensemble.pack_measures(pack3d)
+    m3 = pypack.analysis.measures.pack_measures(pack3d)
     assert {"q6", "q6_global"} <= set(m3) and "psi6" not in m3
     for m in (m2, m3):
         for value, units, long_name in m.values():

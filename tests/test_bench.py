@@ -14,7 +14,7 @@ from pypack.analysis.contacts import contacts_per_particle
 from pypack.bench import beds
 from pypack.bench import benchmark as bench
 from pypack.scene import paper
-from pypack.study.plan import Study
+from pypack.study import Study
 
 WORKFLOWS = Path(__file__).parents[1] / "workflows" / "paper"
 

@@ -22,7 +22,7 @@ from faults import PYPACK, SCENE, one_error
 import pypack
 import pypack.cli
 from pypack.errors import ParameterError
-from pypack.files import durable as io
+from pypack.files import durable, schema
 from pypack.files.locks import OutputLock, lock_path
 from pypack.study.parts import TMP_SUFFIX, StudyLock
 
@@ -169,7 +169,7 @@ def test_racing_writers_and_a_reader_never_fail_nor_see_a_torn_file(
     spans = [w["span"] for w in writers] + [reader["span"]]
     assert max(s[0] for s in spans) < min(s[1] for s in spans), f"no overlap: {spans}"
     assert litter(tmp_path, {"race.nc"}) == []
-    io.verify_dataset(race)
+    schema.verify_dataset(race)
 
 
 KILLED = """
@@ -200,7 +200,7 @@ def test_a_writer_killed_mid_write_leaves_the_old_file_and_only_its_temporary_fi
     expect_line(proc, "writing")
 
     def temps() -> list[Path]:
-        return sorted(tmp_path.glob(io.temp_pattern(race)))
+        return sorted(tmp_path.glob(durable.temp_pattern(race)))
 
     wait_for(lambda: any(t.stat().st_size > 10**6 for t in temps()), proc=proc)
     os.kill(proc.pid, signal.SIGSTOP)          # frozen, then checked still mid-write
@@ -218,14 +218,14 @@ def test_a_writer_killed_mid_write_leaves_the_old_file_and_only_its_temporary_fi
 
 def test_every_write_has_its_own_temporary_file(tmp_path: Path) -> None:
     target = tmp_path / "out.nc"
-    first, second = io.temp_file(target), io.temp_file(target)
+    first, second = durable.temp_file(target), durable.temp_file(target)
     assert first != second and first.parent == second.parent == tmp_path
-    assert sorted(tmp_path.glob(io.temp_pattern(target))) == sorted([first, second])
+    assert sorted(tmp_path.glob(durable.temp_pattern(target))) == sorted([first, second])
     assert all(t.name.startswith(f".out.nc.{os.getpid()}.") for t in (first, second))
     umask = os.umask(0o022)
     os.umask(umask)
     assert first.stat().st_mode & 0o777 == 0o666 & ~umask
-    part = io.temp_file(tmp_path / "p-0001.nc", TMP_SUFFIX)
+    part = durable.temp_file(tmp_path / "p-0001.nc", TMP_SUFFIX)
     assert part.name.endswith(".new") and list(tmp_path.glob(f"*{TMP_SUFFIX}")) == [part]
 
 
@@ -343,5 +343,5 @@ def test_stale_temporary_files_of_dead_writers_are_removed_live_ones_kept(tmp_pa
     other = tmp_path / f".out.nc.x.{dead.pid}.{'c' * 12}.part"
     for p in (stale, live, other):
         p.write_bytes(b"half a file")
-    assert io.remove_stale_temps(out) == [stale]
+    assert durable.remove_stale_temps(out) == [stale]
     assert not stale.exists() and live.exists() and other.exists()

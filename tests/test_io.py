@@ -15,7 +15,7 @@ import xarray as xr
 from faults import SCENE, read_only, tmpfs
 
 import pypack
-from pypack.files import durable as io
+from pypack.files import durable, schema
 from pypack.formats import describe
 from pypack.scene.container import load_toml, read_toml
 
@@ -113,15 +113,15 @@ def test_describe_kinds() -> None:
 # --------------------------------------------------------------------- wrong netCDF files
 
 def test_pack_and_study_files_open_as_their_kind(pack_file: Path, study_file: Path) -> None:
-    assert float(io.open_pypack_dataset(pack_file, "pack").phi) > 0.5
-    assert io.open_pypack_dataset(study_file, "study").phi.dims == ("pack",)
+    assert float(schema.open_pypack_dataset(pack_file, "pack").phi) > 0.5
+    assert schema.open_pypack_dataset(study_file, "study").phi.dims == ("pack",)
 
 
 def test_a_file_of_the_other_kind_is_refused(pack_file: Path, study_file: Path) -> None:
     with pytest.raises(pypack.ParameterError,
                        match=rf"^{pack_file}: this is a pypack pack file, not a study file; "
                              r"use `pypack export`"):
-        io.open_pypack_dataset(pack_file, "study")
+        schema.open_pypack_dataset(pack_file, "study")
     with pytest.raises(pypack.ParameterError,
                        match=rf"^{study_file}: this is a pypack study file, not a pack file; "
                              r"use `pypack report`"):
@@ -136,7 +136,7 @@ def test_a_netcdf_file_pypack_did_not_write_is_refused(tmp_path: Path) -> None:
         with pytest.raises(pypack.ParameterError,
                            match=rf"^{path}: not a pypack {kind} file \(pypack did not write "
                                  r"it, no variable phi; its title: 'weather'\)"):
-            io.open_pypack_dataset(path, kind)
+            schema.open_pypack_dataset(path, kind)
 
 
 def test_a_pack_file_missing_a_variable_is_refused(tmp_path: Path, pack_file: Path) -> None:
@@ -165,12 +165,12 @@ def test_every_array_is_written_with_a_checksum(pack_file: Path) -> None:
     with netCDF4.Dataset(pack_file) as nc:
         arrays = [v for v in nc.variables.values() if v.ndim]
         assert arrays and all(v.filters()["fletcher32"] for v in arrays)
-    io.verify_dataset(pack_file)
+    schema.verify_dataset(pack_file)
 
 
 def test_checksum_false_writes_plain_arrays(tmp_path: Path, pack_file: Path) -> None:
     path = tmp_path / "plain.nc"
-    io.write_dataset(xr.load_dataset(pack_file), path, checksum=False)
+    durable.write_dataset(xr.load_dataset(pack_file), path, checksum=False)
     with netCDF4.Dataset(path) as nc:
         assert not nc["radius"].filters()["fletcher32"]
 
@@ -190,7 +190,7 @@ def test_an_altered_byte_is_found_by_its_checksum(tmp_path: Path, pack_file: Pat
     path.write_bytes(raw)
     with pytest.raises(pypack.ParameterError,
                        match=rf"^{path}: damaged netCDF file: variable 'radius' cannot be read"):
-        io.verify_dataset(path)
+        schema.verify_dataset(path)
     with pytest.raises(pypack.ParameterError, match=rf"^{path}: damaged netCDF file"):
         pypack.Pack.from_netcdf(path)
 
@@ -199,11 +199,11 @@ def test_altered_plain_file_goes_unnoticed_without_checksum(tmp_path: Path,
                                                             pack_file: Path) -> None:
     """The reason for the checksums: the same change in a file without them reads back."""
     path = tmp_path / "plain.nc"
-    io.write_dataset(xr.load_dataset(pack_file), path, checksum=False)
+    durable.write_dataset(xr.load_dataset(pack_file), path, checksum=False)
     raw = bytearray(path.read_bytes())
     raw[_radius_offset(path) + 3] ^= 0x10
     path.write_bytes(raw)
-    io.verify_dataset(path)
+    schema.verify_dataset(path)
 
 
 @pytest.mark.parametrize("keep", [0.3, 0.7, 0.95])
@@ -212,7 +212,7 @@ def test_a_truncated_file_is_damaged(tmp_path: Path, pack_file: Path, keep: floa
     path = tmp_path / "short.nc"
     path.write_bytes(raw[:int(keep * len(raw))])
     with pytest.raises(pypack.ParameterError, match=rf"^{path}: damaged netCDF file"):
-        io.verify_dataset(path)
+        schema.verify_dataset(path)
     with pytest.raises(pypack.ParameterError, match=rf"^{path}: damaged"):
         pypack.Pack.from_netcdf(path)
 
@@ -221,9 +221,9 @@ def test_random_bytes_after_the_signature_are_damaged(tmp_path: Path) -> None:
     path = tmp_path / "noise.nc"
     path.write_bytes(b"\x89HDF\r\n\x1a\n" + np.random.default_rng(0).bytes(4096))
     with pytest.raises(pypack.ParameterError, match=rf"^{path}: damaged netCDF file"):
-        io.verify_dataset(path)
+        schema.verify_dataset(path)
     with pytest.raises(pypack.ParameterError, match=rf"^{path}: damaged"):
-        io.open_pypack_dataset(path, "study")
+        schema.open_pypack_dataset(path, "study")
 
 
 # ------------------------------------------------------------------------ output safety
@@ -235,9 +235,9 @@ def _big() -> xr.Dataset:
 def test_full_disk_names_the_file_and_leaves_no_part(tmp_path: Path) -> None:
     with tmpfs(tmp_path / "tiny", "64k") as disk:
         target = disk / "big.nc"
-        with pytest.raises(io.OutputError,
+        with pytest.raises(durable.OutputError,
                            match=rf"^cannot write {target}: no space left on device"):
-            io.write_dataset(_big(), target)
+            durable.write_dataset(_big(), target)
         assert os.listdir(disk) == []
 
 
@@ -253,10 +253,10 @@ def test_an_interrupted_write_keeps_the_old_file_and_removes_its_temporary_file(
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        io.write_dataset(xr.load_dataset(pack_file), target, finish=interrupt)
+        durable.write_dataset(xr.load_dataset(pack_file), target, finish=interrupt)
     (tmp,) = seen
     assert tmp.parent == tmp_path and tmp.name.startswith(f".out.nc.{os.getpid()}.")
-    assert tmp.name.endswith(io.TMP_SUFFIX)
+    assert tmp.name.endswith(durable.TMP_SUFFIX)
     assert target.read_bytes() == before and os.listdir(tmp_path) == ["out.nc"]
 
 
@@ -264,28 +264,28 @@ def test_full_disk_csv_export_leaves_no_part(tmp_path: Path, pack_file: Path) ->
     pack = pypack.Pack.from_netcdf(pack_file)
     with tmpfs(tmp_path / "tiny", "16k") as disk:
         (disk / "filler").write_bytes(b"x" * 14 * 1024)
-        with pytest.raises(io.OutputError, match="no space left on device"):
+        with pytest.raises(durable.OutputError, match="no space left on device"):
             pypack.export.to_csv(pack, disk / "pack.csv")
         assert os.listdir(disk) == ["filler"]
 
 
 def test_check_output_refuses_a_disk_without_room(tmp_path: Path) -> None:
     with tmpfs(tmp_path / "tiny", "64k") as disk:
-        with pytest.raises(io.OutputError, match=r"not enough free space .*needs about 1\.0 MB"):
-            io.check_output(disk / "out.nc", size=10**6)
-        io.check_output(disk / "out.nc", size=1000)
+        with pytest.raises(durable.OutputError, match=r"not enough free space .*needs about 1\.0 MB"):
+            durable.check_output(disk / "out.nc", size=10**6)
+        durable.check_output(disk / "out.nc", size=1000)
         assert os.listdir(disk) == []                  # the probe file is removed
 
 
 def test_read_only_folder_names_the_cause(tmp_path: Path, pack_file: Path) -> None:
     (tmp_path / "src").mkdir()
     with read_only(tmp_path / "src", tmp_path / "ro") as ro:
-        with pytest.raises(io.OutputError,
+        with pytest.raises(durable.OutputError,
                            match=rf"^cannot write {ro / 'x.nc'}: read-only file system"):
-            io.check_output(ro / "x.nc")
-        with pytest.raises(io.OutputError, match="read-only file system"):
-            io.write_dataset(xr.load_dataset(pack_file), ro / "x.nc")
-        with pytest.raises(io.OutputError, match="read-only file system"):
+            durable.check_output(ro / "x.nc")
+        with pytest.raises(durable.OutputError, match="read-only file system"):
+            durable.write_dataset(xr.load_dataset(pack_file), ro / "x.nc")
+        with pytest.raises(durable.OutputError, match="read-only file system"):
             pypack.export.to_csv(pack_file, ro / "x.csv")
     assert os.listdir(tmp_path / "src") == []
 
@@ -293,9 +293,9 @@ def test_read_only_folder_names_the_cause(tmp_path: Path, pack_file: Path) -> No
 def test_output_under_a_regular_file(tmp_path: Path, pack_file: Path) -> None:
     (tmp_path / "plain").write_text("not a folder")
     target = tmp_path / "plain" / "sub" / "x.nc"
-    for call in (lambda: io.check_output(target),
-                 lambda: io.write_dataset(xr.load_dataset(pack_file), target)):
-        with pytest.raises(io.OutputError,
+    for call in (lambda: durable.check_output(target),
+                 lambda: durable.write_dataset(xr.load_dataset(pack_file), target)):
+        with pytest.raises(durable.OutputError,
                            match=rf"^cannot write {target}: its folder cannot be created, "
                                  rf"{tmp_path / 'plain'} is a file, not a folder"):
             call()
@@ -309,16 +309,16 @@ def test_check_output_refuses_an_input_by_any_spelling(tmp_path: Path) -> None:
     os.link(scene, tmp_path / "hard.toml")
     for spelling in (scene, tmp_path / "sub" / ".." / "scene.toml", tmp_path / "link.toml",
                      tmp_path / "hard.toml"):
-        with pytest.raises(io.OutputError, match="it is the input"):
-            io.check_output(spelling, inputs=[scene])
-    with pytest.raises(io.OutputError, match="it is a folder"):
-        io.check_output(tmp_path / "sub")
-    assert io.check_output(tmp_path / "new" / "out.nc", inputs=[scene]).parent.is_dir()
+        with pytest.raises(durable.OutputError, match="it is the input"):
+            durable.check_output(spelling, inputs=[scene])
+    with pytest.raises(durable.OutputError, match="it is a folder"):
+        durable.check_output(tmp_path / "sub")
+    assert durable.check_output(tmp_path / "new" / "out.nc", inputs=[scene]).parent.is_dir()
 
 
 def test_pack_size_bound_is_above_the_file(pack_file: Path) -> None:
     scene = pypack.Scene.from_toml_text(SCENE)
-    assert pack_file.stat().st_size < io.pack_size_bound(scene) < 20 * pack_file.stat().st_size
+    assert pack_file.stat().st_size < schema.pack_size_bound(scene) < 20 * pack_file.stat().st_size
 
 
 # ------------------------------------------------------------- the scene at a glance
@@ -387,7 +387,7 @@ def test_a_pack_file_without_the_new_attributes_still_reads(tmp_path: Path,
         for key in ("domain_shape", "periodic", "size_law"):
             nc.delncattr(key)
         assert "domain_radius" not in nc.ncattrs()
-    io.verify_dataset(old)
+    schema.verify_dataset(old)
     back, new = pypack.Pack.from_netcdf(old), pypack.Pack.from_netcdf(pack_file)
     assert back.scene == new.scene == pypack.Scene.from_toml_text(SCENE)
     np.testing.assert_array_equal(back.positions, new.positions)

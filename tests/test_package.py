@@ -124,7 +124,7 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 def test_the_graph_sees_imports_in_functions_and_for_types() -> None:
     graph = import_graph()
     assert "pypack.packing.generate" in graph["pypack.study.executors"]      # in a function
-    assert "pypack.scene.container" in graph["pypack.scene.physics"]          # for types
+    assert "pypack.study.plan" in graph["pypack.study.ensemble"]              # for types
 
 
 def test_no_import_cycle_between_modules() -> None:
@@ -187,6 +187,33 @@ def test_import_and_the_command_line_start_at_once() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, check=True)
     assert out.stdout.split("\n")[:2] == ["[]", "True Scene"], out.stdout
+
+
+#: Modules whose import takes a large part of a second: none may load before a command
+#: runs. The compiled core, psutil and tomli_w are small but needed only by the work.
+HEAVY = ("numpy", "scipy", "xarray", "netCDF4", "matplotlib", "pandas", "dask",
+         "distributed", "tqdm", "psutil", "tomli_w", "pypack._core")
+#: Modules `pypack --version` or `pypack CMD --help` may import beyond a bare interpreter:
+#: generous (the command line and argparse need about 100); NumPy alone brings 250.
+START_MODULES = 150
+
+
+@pytest.mark.parametrize("argv", [["--version"], ["--help"], ["pack", "--help"],
+                                  ["study", "--help"], ["report", "--help"],
+                                  ["export", "--help"], ["bench", "--help"]],
+                         ids=" ".join)
+def test_the_command_line_starts_without_heavy_modules(argv: list[str]) -> None:
+    """Counted, not timed: the modules loaded by a bare interpreter, then by the command
+    (its parser built, its help or version printed)."""
+    code = ("import sys; before = set(sys.modules); from pypack import cli\n"
+            "try:\n    cli.main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+            f"heavy = [m for m in {HEAVY!r} if m in sys.modules]\n"
+            "print(len(set(sys.modules) - before), heavy, file=sys.stderr)")
+    out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True,
+                         text=True, timeout=60, check=True)
+    count, heavy = out.stderr.strip().splitlines()[-1].split(" ", 1)
+    assert heavy == "[]", out.stderr
+    assert int(count) <= START_MODULES, out.stderr
 
 
 def test_python_dash_m_pypack_runs_the_cli() -> None:

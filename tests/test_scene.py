@@ -83,7 +83,7 @@ def test_paper_scenes_load():
 
 def test_fast_settings():
     """Scene.fast(): 0.5 s per layer (1 s for the last), skin 0.4 r_max, dt = t_c / 3.2
-    with xi >= 0.1 (Algorithm 2); no active zone and no early end (README, "Only what
+    with xi >= 0.1 (Algorithm 2); no active zone and no early end (docs/performance.md, "Only what
     moves")."""
     from pypack.scene.physics import scene_collision_time
     scene = pypack.Scene.from_toml(

@@ -177,7 +177,7 @@ def test_without_a_switch_a_key_of_another_law_is_an_error() -> None:
 
 
 def test_a_study_cell_switching_the_law_of_a_raw_base(tmp_path: Path) -> None:
-    from pypack.study.plan import Study
+    from pypack.study import Study
 
     (tmp_path / "base.toml").write_text(
         "[domain]\ndimension = 2\nlength = 0.3\nheight = 0.05\n\n[particles]\nradius = 0.01\n")
@@ -512,6 +512,6 @@ def test_a_scene_file_written_by_the_old_to_toml_still_loads(tmp_path):
     assert pypack.Scene.from_toml_text(old) == scene
     (tmp_path / "study.toml").write_text('base = "old.toml"\n[sweep]\n'
                                          '"material.friction" = [0.1, 0.2]\n')
-    from pypack.study.plan import Study
+    from pypack.study import Study
     assert [c.scene.particles.radius for c in Study.from_toml(tmp_path / "study.toml")
             .cells()] == [0.01, 0.01]

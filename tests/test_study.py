@@ -16,7 +16,7 @@ import xarray as xr
 
 import pypack
 from pypack import ParameterError
-from pypack.study.plan import Study, open_study, run_study
+from pypack.study import Study, open_study, run_study
 
 BASE = """
 [domain]

@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 
 from pypack import ParameterError, PypackError
-from pypack.study.ensemble import combine, sweep_coordinate
-from pypack.study.plan import Study, Sweep, plan, resume_command, run_study
+from pypack.study import Study, Sweep, plan, run_study
+from pypack.study.coordinates import sweep_coordinate
+from pypack.study.ensemble import combine
+from pypack.study.resume import resume_command
 
 BASE = """
 [domain]

@@ -40,7 +40,7 @@ here, ``pypack.analysis.touching_pairs``).
 
 from __future__ import annotations
 
-from . import neighbours, order, radial, structure  # noqa: F401 - analysis.neighbours etc.
+from . import measures, neighbours, order, radial, structure  # noqa: F401 - analysis.order etc.
 from ._common import CONTACT_TOLERANCE, NeighbourRule  # noqa: F401 - analysis.NeighbourRule
 from .contacts import (
     Contacts,

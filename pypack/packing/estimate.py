@@ -27,8 +27,9 @@ from dataclasses import dataclass
 import psutil
 
 from ..errors import ConfirmationRequired, ParameterError
-from ..scene.container import Particles, Scene
+from ..scene.container import Scene
 from ..scene.physics import time_step
+from ..scene.sections import Particles
 from .speed_cache import cached_speed
 
 #: Packing density bound per dimension, the paper's reference bounds rounded up

@@ -1,5 +1,6 @@
 """Algorithm 1 of the paper (docs/model.md §1): RSA layers settled by gravity until the
-bed reaches the desired height; the :class:`Pack` result."""
+bed reaches the desired height; the :class:`Pack` result, and a :class:`StageState` for
+an ``on_stage`` hook after every settling stage."""
 
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ from ..scene.physics import check_load, check_step, masses, time_step
 from .active_zone import stage_split
 from .estimate import Estimate, check_cost, estimate
 from .layers import LayerPlacer
-from .records import Pack
+from .records import Pack, PackInfo, StageState, read_only
 
 
 def bed_height(positions: np.ndarray, radii: np.ndarray, scene: Scene) -> float:
@@ -77,6 +78,14 @@ def _settle_stage(positions: np.ndarray, velocities: np.ndarray, spins: np.ndarr
     return out.info
 
 
+def default_max_layers(scene: Scene) -> int:
+    """The default bound on the layers of a pack: four times the number a layer of
+    density ``layers.density`` that never compacts would need to reach ``domain.height``,
+    plus 10."""
+    return 4 * math.ceil(scene.domain.height
+                         / (scene.layers.thickness * scene.layers.density)) + 10
+
+
 def _progress_bar(enabled: bool, scene: Scene) -> Any:
     if not enabled or not sys.stderr.isatty():
         return None
@@ -100,7 +109,8 @@ def check_seed(seed: Any) -> None:
 def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: bool = False,
              *, threads: int = 1, max_layers: int | None = None,
              should_stop: Callable[[], bool] | None = None, yes: bool = False,
-             speed: float | None = None, cost: Estimate | None = None) -> Pack:
+             speed: float | None = None, cost: Estimate | None = None,
+             on_stage: Callable[[StageState], None] | None = None) -> Pack:
     """Generate one pack by Algorithm 1 (docs/model.md §1).
 
     Layers are added by RSA in the slab [top, top + h0], where top = max(z + r), and the
@@ -119,11 +129,13 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     threads : int
         OpenMP threads of the settling stages.
     max_layers : int, optional
-        Safety bound on the number of layers (default: four times the number a
-        layer of density phi0 that never compacts would need, plus 10).
+        Safety bound on the number of layers (default :func:`default_max_layers`: four
+        times the number a layer of density phi0 that never compacts would need, plus
+        10).
     should_stop : callable, optional
-        Asked after every settling stage; when it returns True the run ends with
-        :class:`~pypack.errors.RunInterrupted` (nothing of the unfinished pack is kept).
+        Asked after every settling stage (after ``on_stage``); when it returns True the
+        run ends with :class:`~pypack.errors.RunInterrupted` (nothing of the unfinished
+        pack is kept).
     yes : bool
         Run even when the estimated wall time is above an hour.
     speed : float, optional
@@ -134,21 +146,30 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         This run's estimate, already checked by the caller with
         :func:`~pypack.packing.estimate.check_cost` (the command line does): it is not
         estimated or checked again.
+    on_stage : callable, optional
+        Called after every settling stage, the last one included, with the bed's
+        :class:`~pypack.packing.records.StageState` (its arrays are read-only views, not
+        copies). It observes and changes nothing: the pack is the same with it or
+        without it, and the time spent in it is left out of ``info.wall_time_s`` and
+        ``layers["wall_time"]``. An exception it raises ends the run and propagates
+        as it is (nothing of the unfinished pack is kept).
 
     Returns
     -------
     Pack
+        With ``info`` a :class:`~pypack.packing.records.PackInfo`.
 
     Raises
     ------
     ParameterError
         Before anything runs, when the scene's own weight presses the contacts beyond
-        ``dynamics.max_overlap`` (:func:`pypack.physics.check_load`), or the run does not
-        fit in memory or in the compiled core's counters (:func:`pypack.estimate.check_cost`).
+        ``dynamics.max_overlap`` (:func:`pypack.scene.physics.check_load`), or the run
+        does not fit in memory or in the compiled core's counters
+        (:func:`pypack.packing.estimate.check_cost`).
     UnstableStepError
         Before anything runs, when dt is beyond the integrator's stable fraction of the
         Hertz collision time or beyond the drag limit 2 m_min / c_fluid
-        (:func:`pypack.physics.check_step`); or during the run.
+        (:func:`pypack.scene.physics.check_step`); or during the run.
     ConfirmationRequired
         When the estimated wall time is above an hour and ``yes`` is false.
     """
@@ -156,7 +177,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     dim = scene.domain.dimension
     h0, hd = scene.layers.thickness, scene.domain.height
     if max_layers is None:
-        max_layers = 4 * math.ceil(hd / (h0 * scene.layers.density)) + 10
+        max_layers = default_max_layers(scene)
     state = rng_state(seed)
     placer = LayerPlacer(scene, seed if isinstance(seed, np.random.SeedSequence)
                          else np.random.SeedSequence(seed))
@@ -187,6 +208,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     overlap = 0.0
     energy = 0.0
     top = height = 0.0
+    hook_time = 0.0             # spent in on_stage, left out of the wall times
     t_start = time.perf_counter()
     bar = _progress_bar(progress, scene)
     try:
@@ -206,6 +228,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
                 spins = np.concatenate([spins, np.zeros((new_r.size,) + spins.shape[1:])])
             info = _settle_stage(positions, velocities, spins, radii, top, scene, threads,
                                  scene.dynamics.settle_time)
+            duration = scene.dynamics.settle_time
             height = bed_height(positions, radii, scene)
             if height >= hd and extra > 0.0:
                 # The layer that completes the bed settles for final_settle_time in all
@@ -215,17 +238,30 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
                 info = {**more, "steps": info["steps"] + more["steps"],
                         "particle_steps": info["particle_steps"] + more["particle_steps"],
                         "max_overlap": max(info["max_overlap"], more["max_overlap"])}
+                duration += extra
                 height = bed_height(positions, radii, scene)
             steps += info["steps"]
             particle_steps += info["particle_steps"]
             overlap = max(overlap, info["max_overlap"])
             energy = float(info["kinetic_energy"][-1]) if info["kinetic_energy"].size else 0.0
-            top = max_height(positions, radii)
+            top_before, top = top, max_height(positions, radii)
+            layer_wall = time.perf_counter() - t_layer
             for key, value in (("added", new_r.size), ("height", height), ("height_max", top),
-                               ("kinetic_energy", energy),
-                               ("wall_time", time.perf_counter() - t_layer),
+                               ("kinetic_energy", energy), ("wall_time", layer_wall),
                                ("steps", info["steps"]), ("tries", tries)):
                 log[key].append(value)
+            if on_stage is not None:
+                t_hook = time.perf_counter()
+                on_stage(StageState(
+                    stage=k, added=int(new_r.size), tries=int(tries), top_before=top_before,
+                    height=height, height_max=top, kinetic_energy=energy,
+                    steps=int(info["steps"]), particle_steps=int(info["particle_steps"]),
+                    max_overlap=float(info["max_overlap"]), duration=duration,
+                    wall_time=layer_wall, final=height >= hd,
+                    positions=read_only(positions), velocities=read_only(velocities),
+                    spins=read_only(spins), radii=read_only(radii), layer=read_only(layer),
+                    placed=read_only(new_x)))
+                hook_time += time.perf_counter() - t_hook
             if should_stop is not None and height < hd and should_stop():
                 raise RunInterrupted(
                     f"stopped on request after layer {k + 1} (bed height {height:.4g} m of "
@@ -237,7 +273,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     finally:
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - t_start
+    wall = time.perf_counter() - t_start - hook_time
     phi = packing_density(positions, radii, scene)
     ke_ratio, contacts = settling_state(positions, radii, energy, scene)
     settled = ke_ratio < SETTLED_ENERGY and contacts >= SETTLED_CONTACTS
@@ -250,15 +286,14 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
             stacklevel=2)
     seed_int = int(seed.entropy) if isinstance(seed, np.random.SeedSequence) else int(seed)
     spawn_key = list(seed.spawn_key) if isinstance(seed, np.random.SeedSequence) else []
-    info_out = {
-        "n_particles": int(radii.size), "n_layers": len(log["added"]), "height": height,
-        "height_max": top, "wall_time_s": wall, "steps": steps,
-        "particle_steps": particle_steps, "max_overlap": overlap, "kinetic_energy": energy,
-        "dt": dt, "seed": seed_int, "spawn_key": spawn_key, "version": __version__,
-        "stop": scene.layers.stop, "threads": threads, "settled": settled,
-        "ke_ratio": ke_ratio, "contacts_per_particle": contacts,
-        "placement": scene.layers.placement, "radii_not_placed": int(placer.carried.size),
-    }
+    info_out = PackInfo(
+        n_particles=int(radii.size), n_layers=len(log["added"]), height=height,
+        height_max=top, wall_time_s=wall, steps=steps, particle_steps=particle_steps,
+        max_overlap=overlap, kinetic_energy=energy, dt=dt, seed=seed_int,
+        spawn_key=tuple(spawn_key), version=__version__, stop=scene.layers.stop,
+        threads=threads, settled=settled, ke_ratio=ke_ratio,
+        contacts_per_particle=contacts, placement=scene.layers.placement,
+        radii_not_placed=int(placer.carried.size))
     layers = {k: np.asarray(v, dtype=np.float64 if k in ("height", "height_max",
                                                            "kinetic_energy", "wall_time")
                             else np.int64) for k, v in log.items()}

@@ -1,4 +1,4 @@
-"""The "fast" settings of a scene, ``Scene.fast()`` (README, "Only what moves").
+"""The "fast" settings of a scene, ``Scene.fast()`` (docs/performance.md, "Only what moves").
 
 Measured on the paper's four examples, rotations on and off (workflows/fast,
 workflows/active_zone):
@@ -28,7 +28,7 @@ from ..errors import ParameterError
 from .physics import DRAG_STEPS_STABLE, collision_keys, drag_step, key_values, scene_collision_time
 
 if TYPE_CHECKING:                     # the Scene method imports this module
-    from .container import Scene
+    from .sections import SceneLike
 
 #: Simulated settling time per layer at the fast settings, s.
 FAST_SETTLE_TIME = 0.5
@@ -41,7 +41,7 @@ FAST_STEP_DIVISOR = 3.2
 FAST_MIN_DAMPING = 0.1
 
 
-def fast_scene(scene: Scene, keep: dict[str, Any] | None = None) -> Scene:
+def fast_scene(scene: SceneLike, keep: dict[str, Any] | None = None) -> SceneLike:
     """The scene at the fast settings (module docstring); its other keys unchanged.
 
     Parameters
@@ -94,7 +94,7 @@ def fast_scene(scene: Scene, keep: dict[str, Any] | None = None) -> Scene:
         raise ParameterError(f"{_prefix(scene, changes, step)}: {exc}") from None
 
 
-def _prefix(scene: Scene, changes: dict[str, Any], step: bool) -> str:
+def _prefix(scene: SceneLike, changes: dict[str, Any], step: bool) -> str:
     """``with --fast (Scene.fast() changes KEY from OLD to NEW, ...)``: the fast settings
     that differ from the scene's own values."""
     dyn = scene.dynamics

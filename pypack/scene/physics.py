@@ -2,8 +2,8 @@
 each one derived from a scene is checked to be a finite number in double precision
 (:func:`representable`), so that an extreme key value in range is named, not a traceback.
 
-This module knows the scene only as a type: :mod:`pypack.scene` uses it (``Scene.fast``),
-not the other way round."""
+This module knows the scene only as a shape (:class:`pypack.scene.sections.SceneLike`): the
+container uses it (``Scene.fast``), not the other way round."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import ParameterError, UnstableStepError
 
 if TYPE_CHECKING:
-    from .container import Scene
+    from .sections import SceneLike
 
 #: Safety factor of the paper: dt <= t_c / 5 (after eq. 23).
 STEPS_PER_COLLISION = 5.0
@@ -27,7 +27,7 @@ STEPS_PER_COLLISION = 5.0
 # Derived quantities that double precision can represent
 # --------------------------------------------------------------------------------------
 
-def key_values(scene: Scene, keys: Sequence[str]) -> str:
+def key_values(scene: SceneLike, keys: Sequence[str]) -> str:
     """``"key = value unit"`` for each dotted key of the scene, comma-separated; the
     pseudo-keys ``r_min`` and ``r_max`` give the law's extreme radius and the keys it
     comes from."""
@@ -48,7 +48,7 @@ def key_values(scene: Scene, keys: Sequence[str]) -> str:
     return ", ".join(out)
 
 
-def _radius_text(scene: Scene, which: str) -> str:
+def _radius_text(scene: SceneLike, which: str) -> str:
     p = scene.particles
     value = p.r_min if which == "r_min" else p.r_max
     source = {"congruent": "particles.radius",
@@ -58,7 +58,7 @@ def _radius_text(scene: Scene, which: str) -> str:
     return f"{which} = {value:g} m ({source})"
 
 
-def _material_keys(scene: Scene, wall: bool) -> list[str]:
+def _material_keys(scene: SceneLike, wall: bool) -> list[str]:
     keys = ["material.young", "material.poisson"]
     if wall:
         keys += [k for k in ("material.wall_young", "material.wall_poisson")
@@ -66,7 +66,7 @@ def _material_keys(scene: Scene, wall: bool) -> list[str]:
     return keys
 
 
-def representable(compute: Callable[[], float], quantity: str, units: str, scene: Scene,
+def representable(compute: Callable[[], float], quantity: str, units: str, scene: SceneLike,
                   keys: Sequence[str], *, zero: bool = False) -> float:
     """``compute()``, a quantity derived from the scene, checked to be a finite number
     > 0 (or >= 0 with ``zero``) in double precision.
@@ -91,7 +91,7 @@ def representable(compute: Callable[[], float], quantity: str, units: str, scene
         f"must be a finite number {need}: bring these values nearer to physical ones")
 
 
-def effective_moduli(scene: Scene) -> tuple[float, float]:
+def effective_moduli(scene: SceneLike) -> tuple[float, float]:
     """(E* between two particles, E* between a particle and a wall), Pa, eq. 8
     (:func:`effective_modulus`), each checked by :func:`representable`."""
     m = scene.material
@@ -106,7 +106,7 @@ def effective_moduli(scene: Scene) -> tuple[float, float]:
     return pair, wall
 
 
-def smallest_mass(scene: Scene) -> float:
+def smallest_mass(scene: SceneLike) -> float:
     """The mass of the smallest particle, rho (4/3) pi r_min^3, kg (checked by
     :func:`representable`)."""
     p = scene.particles
@@ -130,19 +130,19 @@ def collision_time(mstar: float, rstar: float, estar: float, vrel: float) -> flo
     return 2.87 * (mstar**2 / (rstar * estar**2 * vrel)) ** 0.2
 
 
-def impact_speed(scene: Scene) -> float:
+def impact_speed(scene: SceneLike) -> float:
     """Impact speed estimated from the fall through one layer, sqrt(2 g h0), m/s."""
     return math.sqrt(2.0 * scene.forces.gravity * scene.layers.thickness)
 
 
-def collision_keys(scene: Scene, *, speed: bool = True) -> list[str]:
+def collision_keys(scene: SceneLike, *, speed: bool = True) -> list[str]:
     """The keys the scene's Hertz collision time depends on, for :func:`key_values`
     (without those of the impact speed if ``speed`` is false)."""
     keys = ["particles.density", "r_min", *_material_keys(scene, wall=True)]
     return keys + (["forces.gravity", "layers.thickness"] if speed else [])
 
 
-def scene_collision_time(scene: Scene, vrel: float | None = None) -> float:
+def scene_collision_time(scene: SceneLike, vrel: float | None = None) -> float:
     """Shortest Hertz collision time of the scene (smallest particles, pair or wall), s.
 
     Raises
@@ -177,12 +177,12 @@ def scene_collision_time(scene: Scene, vrel: float | None = None) -> float:
     return min(pair, wall)
 
 
-def hertz_step(scene: Scene, vrel: float | None = None) -> float:
+def hertz_step(scene: SceneLike, vrel: float | None = None) -> float:
     """The Hertz step t_c / 5 of the paper's eq. 23, s."""
     return scene_collision_time(scene, vrel) / STEPS_PER_COLLISION
 
 
-def drag_step(scene: Scene) -> float:
+def drag_step(scene: SceneLike) -> float:
     """m_min / c_fluid, s: half the explicit stability limit 2 m / c of the drag term
     (inf without drag). It rules only for very small particles (r ~ 1e-4 m here)."""
     c = scene.forces.drag
@@ -193,7 +193,7 @@ def drag_step(scene: Scene) -> float:
                          ["particles.density", "r_min", "forces.drag"])
 
 
-def time_step(scene: Scene) -> float:
+def time_step(scene: SceneLike) -> float:
     """The scene's dt, s: the given number, or for ``dt = "auto"`` the Hertz step t_c/5
     of the paper's eq. 23, or the drag step m_min / c_fluid where that is shorter.
 
@@ -230,7 +230,7 @@ MAX_STEP_FRACTION = {"algorithm2": 1.0 / 3.0, "forward-euler": 1.0 / 20.0}
 DRAG_STEPS_STABLE = 2.0
 
 
-def check_step(scene: Scene, dt: float) -> None:
+def check_step(scene: SceneLike, dt: float) -> None:
     """Raise UnstableStepError before a run whose dt is beyond the integrator's stable
     fraction of the Hertz collision time (needs gravity and a layer thickness), or
     beyond the stability limit 2 m_min / c_fluid of the explicit drag term."""
@@ -267,7 +267,7 @@ def hertz_overlap(force: float, rstar: float, estar: float) -> float:
 LOAD_SAFETY = 1.25
 
 
-def static_overlaps(scene: Scene) -> dict[str, float]:
+def static_overlaps(scene: SceneLike) -> dict[str, float]:
     """Static Hertz overlaps at the bottom of the bed, in units of the smaller radius.
 
     The bottom particle of a column of height H_d carries about the weight of the column
@@ -306,7 +306,7 @@ def static_overlaps(scene: Scene) -> dict[str, float]:
     return {"pair": overlap(rstar, e_pair), "wall": overlap(r_lo, e_wall), "force": force}
 
 
-def check_load(scene: Scene) -> None:
+def check_load(scene: SceneLike) -> None:
     """Raise ParameterError before a run whose own weight presses the contacts beyond
     ``dynamics.max_overlap`` / LOAD_SAFETY (:func:`static_overlaps`): no time step can
     fix that, only stiffer particles or a lighter load."""

@@ -15,10 +15,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .container import _SECTIONS, Particles, Scene
+from .container import _SECTIONS, Scene
 from .fields import COMMON_PARTICLE_KEYS, DEFAULT_LAW, LAW_KEYS
 from .fields import Section as _Section
 from .fields import range_text as _range_text
+from .sections import Particles
 
 COMMAND = "python -m pypack.scene_reference docs/scene.md"
 

@@ -14,19 +14,35 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 from scipy import stats
 
-if TYPE_CHECKING:
-    from .container import Particles
+
+class ParticleKeys(Protocol):
+    """The ``[particles]`` keys a size law is built from (:class:`pypack.scene.sections.
+    Particles` is one; the laws know nothing else of the scene)."""
+
+    distribution: str
+    radius: float
+    mean: float
+    std: float
+    median: float
+    sigma: float
+    min: float
+    max: float
+    basis: str
+    radii: tuple[float, ...]
+    fractions: tuple[float, ...]
+    diameters: tuple[float, ...]
+    passing: tuple[float, ...]
 
 #: Codes of the laws the compiled core draws itself (the paper's draw-per-try RSA).
 LAW_CODES = {"congruent": 0, "gaussian": 1}
 
 
-def law_arguments(p: Particles) -> tuple[int, float, float, float, float, float]:
+def law_arguments(p: ParticleKeys) -> tuple[int, float, float, float, float, float]:
     """(law code, radius, mean, std, min, max) as the core's rsa_layer takes them, m."""
     return (LAW_CODES[p.distribution], p.radius, p.mean, p.std, p.min, p.max)
 
@@ -292,7 +308,7 @@ class SieveCurve(SizeLaw):
         return np.array([m[d <= a].sum() / m.sum() for a in self.diameters])
 
 
-def size_law(p: Particles) -> SizeLaw:
+def size_law(p: ParticleKeys) -> SizeLaw:
     """The law of a scene's ``[particles]`` section."""
     kind = p.distribution
     if kind == "congruent":

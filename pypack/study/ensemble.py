@@ -1,5 +1,5 @@
 """The ensemble of a study: the per-pack structure measures, the combination of the part
-files into one dataset (its schema is in the README, "Ensembles on disk"), and readers
+files into one dataset (its schema is in docs/files.md), and readers
 of that dataset."""
 
 from __future__ import annotations
@@ -15,74 +15,16 @@ import numpy as np
 import xarray as xr
 
 from .._version import __version__
-from ..analysis import CONTACT_TOLERANCE, coordination, fabric, hexatic, steinhardt
-from ..errors import ParameterError, PypackError, RunInterrupted
-from ..files.durable import AXES, global_attributes
+from ..analysis.measures import PACK_SCALARS
+from ..errors import PypackError, RunInterrupted
+from ..files.schema import AXES, global_attributes
 from ..scene.container import Scene
+from .coordinates import coordinates
 from .parts import fingerprint, read_part
 
 if TYPE_CHECKING:
     from .executors import Task
-    from .plan import Study, Sweep
-
-#: Per-pack scalars of the ensemble: name -> (info key, units, long name).
-PACK_SCALARS = {
-    "phi": (None, "1", "packing density below H_d (eq. 22 of the paper)"),
-    "n_particles": ("n_particles", "1", "number of particles"),
-    "n_layers": ("n_layers", "1", "number of layers"),
-    "height": ("height", "m", "bed height by the stop rule"),
-    "height_max": ("height_max", "m", "max(z + r) of the pack"),
-    "wall_time": ("wall_time_s", "s", "wall-clock time to generate the pack"),
-    "steps": ("steps", "1", "time steps in all settling stages"),
-    "particle_steps": ("particle_steps", "1", "sum over steps of the particles moved"),
-    "max_overlap": ("max_overlap", "1", "largest overlap / smaller radius during the run"),
-    "kinetic_energy": ("kinetic_energy", "J", "kinetic energy at the end of the last stage"),
-}
-
-
-def pack_measures(pack: Any, *, tolerance: float = CONTACT_TOLERANCE
-                  ) -> dict[str, tuple[float, str, str]]:
-    """The per-pack structure measures of the ensemble: name -> (value, units, long_name).
-
-    Computed with :mod:`pypack.analysis`; the study writes each as a dataset variable of
-    that name (see :func:`combine`).
-
-    ``coordination``, ``coordination_no_rattlers``, ``rattler_fraction``,
-    ``fabric_anisotropy``; in 2D ``psi6`` (mean |psi6(i)|, 6 nearest neighbours) and
-    ``psi6_global`` (|<psi6>|); in 3D ``q6`` (mean q6(i), 12 nearest neighbours) and
-    ``q6_global`` (Steinhardt's global Q6); ``crystalline_fraction`` (|psi6| >= 0.7 in
-    2D; ten Wolde's >= 7 solid bonds in 3D). Units follow CF: ``"1"`` is dimensionless.
-    """
-    dim = int(np.asarray(pack.positions).shape[1])
-    c = coordination(pack, tolerance=tolerance)
-    f = fabric(pack, tolerance=tolerance)
-    tol = f"contacts: gap <= {tolerance:g} min(r_i, r_j)"
-    out: dict[str, tuple[float, str, str]] = {
-        "coordination": (c.mean, "1", f"mean coordination number, all particles ({tol})"),
-        "coordination_no_rattlers": (
-            c.mean_no_rattlers, "1",
-            "mean coordination number without rattlers (fewer than dim + 1 contacts, "
-            "walls counted)"),
-        "rattler_fraction": (c.rattler_fraction, "1", "fraction of rattlers"),
-        "fabric_anisotropy": (f.anisotropy, "1", "contact-normal fabric anisotropy a"),
-    }
-    if dim == 2:
-        h = hexatic(pack)
-        out["psi6"] = (h.mean, "1", "mean local hexatic order |psi6|, 6 nearest neighbours")
-        out["psi6_global"] = (h.global_order, "1",
-                              "global hexatic order |<psi6>|, 6 nearest neighbours")
-        out["crystalline_fraction"] = (h.crystalline_fraction, "1",
-                                       "fraction of particles with |psi6| >= 0.7")
-    else:
-        s = steinhardt(pack, l=6)
-        out["q6"] = (s.mean, "1", "mean local Steinhardt order q6, 12 nearest neighbours")
-        out["q6_global"] = (s.global_order, "1",
-                            "global Steinhardt order Q6, 12 nearest neighbours")
-        out["crystalline_fraction"] = (
-            s.crystalline_fraction, "1",
-            "fraction of crystalline particles (ten Wolde: >= 7 solid q6 bonds of 12)")
-    return {k: (float(v), u, n) for k, (v, u, n) in out.items()}
-
+    from .plan import Study
 
 def _pad(values: Iterable[np.ndarray], length: int, fill: float) -> np.ndarray:
     rows = list(values)
@@ -90,67 +32,6 @@ def _pad(values: Iterable[np.ndarray], length: int, fill: float) -> np.ndarray:
     for i, row in enumerate(rows):
         out[i, : row.size] = row
     return out
-
-
-def sweep_coordinate(sweep: Sweep) -> np.ndarray:
-    """The coordinate values of a sweep's dimension (docs: README, "Studies").
-
-    Booleans stay booleans, integers int64, numbers float64 and strings strings; a sweep
-    whose values mix kinds (``["auto", 1e-4]``) or are lists (vectors) is labelled by
-    text: a string as it is, anything else as JSON (``"0.0001"``, ``"[1.0, 0.0, 0.0]"``).
-
-    Raises
-    ------
-    ParameterError
-        When two values would be stored as the same label, or an integer does not fit
-        64 bits.
-    """
-    values = list(sweep.labels)
-    if all(isinstance(v, bool) for v in values):
-        out = np.array(values, dtype=bool)
-    elif all(isinstance(v, int) and not isinstance(v, bool) for v in values):
-        if not all(-(2**63) <= v < 2**63 for v in values):
-            raise ParameterError(f"sweep {sweep.source!r}: the values {values} do not fit a "
-                                 "64-bit integer coordinate")
-        out = np.array(values, dtype=np.int64)
-    elif all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
-        out = np.array(values, dtype=np.float64)
-    elif all(isinstance(v, str) for v in values):
-        out = np.array(values, dtype=object)
-    else:
-        out = np.array([v if isinstance(v, str) else json.dumps(v) for v in values],
-                       dtype=object)
-    if len(set(out.tolist())) != len(values):
-        raise ParameterError(f"sweep {sweep.source!r}: the values {values} would be stored "
-                             f"as the labels {out.tolist()}, which are not all different")
-    return out
-
-
-def _coordinates(study: Study) -> dict[str, Any]:
-    coords: dict[str, Any] = {"pack": ("pack", np.arange(study.packs),
-                                       {"long_name": "pack number in the cell", "units": "1"})}
-    for s in study.sweeps:
-        coords[s.name] = (s.name, sweep_coordinate(s),
-                          {"long_name": f"swept {s.name}", "units": "1"})
-    return coords
-
-
-def check_storable(study: Study) -> None:
-    """Encode the study's coordinates and cell scenes as the ensemble will store them
-    (xarray's CF encoding, in memory: no file, no netCDF call), so that a value that
-    cannot be stored is refused before the first pack runs (ParameterError naming the
-    sweep)."""
-    from xarray.conventions import encode_cf_variable
-
-    for name, (dims, values, attrs) in _coordinates(study).items():
-        try:
-            encoded = encode_cf_variable(xr.Variable(dims, values, attrs), name=name)
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise ParameterError(f"sweep {name!r}: its values cannot be stored in the "
-                                 f"study's netCDF ensemble: {exc}") from None
-        if encoded.dtype.kind not in "biufSUO":
-            raise ParameterError(f"sweep {name!r}: its values (stored as {encoded.dtype}) "
-                                 "cannot be stored in the study's netCDF ensemble")
 
 
 def combine(study: Study, tasks: list[Task], *,
@@ -232,7 +113,7 @@ def combine(study: Study, tasks: list[Task], *,
     data["dimension"] = (sweep_dims, np.array([c.scene.domain.dimension for c in cells])
                          .reshape(study.shape),
                          {"long_name": "space dimension of the cell", "units": "1"})
-    coords = _coordinates(study)
+    coords = coordinates(study.sweeps, study.packs)
     attrs = global_attributes("pypack packing study")
     attrs.update({
         "study_toml": study.text, "master_seed": study.seed, "pypack_version": __version__,

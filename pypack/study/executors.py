@@ -32,10 +32,10 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ..analysis.measures import pack_measures
 from ..errors import PypackError, RunInterrupted
 from ..packing.generate import generate
 from ..scene.container import Scene
-from .ensemble import pack_measures
 
 Deliver = Callable[["Task", xr.Dataset], None]
 Log = Callable[[str], None]

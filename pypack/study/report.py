@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ..files.durable import OutputError, check_output, open_pypack_dataset
+from ..files.durable import OutputError, check_output
+from ..files.schema import open_pypack_dataset
 from ..formats import cause
 from ..scene.container import Scene
 from ..scene.paper import BOUNDS, paper_cell
@@ -127,7 +128,7 @@ def figure_snapshots(ds: xr.Dataset, path: str | os.PathLike[str], pack: int = 0
     import matplotlib.pyplot as plt
 
     from ..plot import plot_pack
-    from .plan import cell_pack
+    from .ensemble import cell_pack
 
     cells = _cells(ds)
     ncol = min(4, len(cells))
