@@ -14,7 +14,14 @@ fc = meson.get_compiler('fortran')
 # Safe for any x86-64 / aarch64 machine: -O3 from buildtype=release, no -ffast-math
 # (the core relies on NaN checks). -Dnative=true adds -march=native. No source needs
 # -fno-range-check (every constant fits its kind), so it is not used.
-fortran_args = []
+# The contact law (fortran/pypack_contact.f90) must be inlined into the pair loop, across
+# modules, by LTO: -fno-semantic-interposition lets GCC inline the extension's exported
+# module procedures (it would otherwise call each through the PLT, as if another library
+# could replace it), and the composed law is above GCC's -O3 budget for inlining a
+# procedure not declared inline (max-inline-insns-auto = 30; the law needs 60). Called,
+# not inlined, it costs the pair loop 15-30 %. Neither changes any arithmetic.
+fortran_args = fc.get_supported_arguments(['-fno-semantic-interposition',
+                                           '--param=max-inline-insns-auto=60'])
 if get_option('native')
   fortran_args += ['-march=native']
 endif

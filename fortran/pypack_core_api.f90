@@ -1,35 +1,29 @@
 ! The only procedures f2py sees (the extension pypack._core). Bare subroutines with
 ! scalars and explicit-shape arrays, sizes hidden, a final integer status; no derived
-! types or module data cross the boundary. pypack/core.py calls them by keyword (the
+! types or module data cross the boundary. pypack/native/ calls them by keyword (the
 ! dummy names below), checks the inputs once and turns each status into an exception.
 
 !> Settle one stage of nsteps steps. x, v are (nd, n) with nd = 2 or 3; w is (ns, n)
 !> with rotations on (ns = 1 in 2D, 3 in 3D) and (ns, 0) with rotations off.
-!> period(k) > 0 makes lateral axis k periodic (no side walls there); cylinder_radius > 0
-!> replaces the lateral walls of a 3D scene by a vertical cylinder through x = y = 0.
-!> The last n_held particles are held fixed, at rest (the active zone, docs/model.md, section 3).
-subroutine settle(x, v, w, r, nd, n, ns, nw, box, period, cylinder_radius, density, young, poisson, young_wall, &
-                  poisson_wall, damping, friction, wall_friction, gravity, drag, vfluid, alpha1, beta1, &
-                  alpha2, beta2, cutoff, dt, skin, max_overlap_bound, ke_stop, ke_stop_from, &
-                  integrator, n_held, &
-                  nthreads, nsteps, nke, check_every, progress, steps_done, nrebuilds, &
-                  max_overlap, ke, ke_step, status)
+!> rpar and ipar hold the stage's parameters in the slots rp_* and ip_* of pypack_params
+!> (settle_slots gives them to Python): among them period(k) > 0 makes lateral axis k
+!> periodic (no side walls there), cylinder_radius > 0 replaces the lateral walls of a 3D
+!> scene by a vertical cylinder through x = y = 0, and the last n_held particles are held
+!> fixed, at rest (the active zone, docs/model.md, section 3).
+subroutine settle(x, v, w, r, nd, n, ns, nw, rpar, nrpar, ipar, nipar, progress, nke, &
+                  steps_done, nrebuilds, max_overlap, ke, ke_step, status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use pypack_kinds, only: status_invalid_input, status_unsupported
-  use pypack_params, only: settle_params, integrator_algorithm2, integrator_forward_euler
-  use pypack_contact, only: effective_modulus
+  use pypack_params, only: settle_params, params_from_arrays, integrator_algorithm2, &
+                           integrator_forward_euler, n_real_params, n_int_params, ip_nsteps, &
+                           ip_check_every
   use pypack_integrate_2d, only: settle_2d => settle
   use pypack_integrate_3d, only: settle_3d => settle
   implicit none (type, external)
-  integer(c_int), intent(in) :: nd, n, ns, nw
+  integer(c_int), intent(in) :: nd, n, ns, nw, nrpar, nipar, nke
   real(c_double), intent(inout) :: x(nd, n), v(nd, n), w(ns, nw)
-  real(c_double), intent(in) :: r(n), box(3), period(3), vfluid(3)
-  real(c_double), intent(in) :: cylinder_radius, density, young, poisson, young_wall, poisson_wall, damping, &
-                                friction, wall_friction, gravity, drag, alpha1, beta1, &
-                                alpha2, beta2, &
-                                cutoff, dt, skin, max_overlap_bound, ke_stop
-  integer(c_int), intent(in) :: ke_stop_from, integrator, n_held, nthreads, nsteps, nke, &
-                                check_every
+  real(c_double), intent(in) :: r(n), rpar(nrpar)
+  integer(c_int), intent(in) :: ipar(nipar)
   integer(c_int), external :: progress    ! asked every check_every steps: non-zero stops
   !f2py integer(c_int) :: steps, stop_now
   !f2py stop_now = progress(steps)
@@ -41,8 +35,10 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, period, cylinder_radius, densi
   !f2py intent(hide), depend(x) :: n = shape(x, 1)
   !f2py intent(hide), depend(w) :: ns = shape(w, 0)
   !f2py intent(hide), depend(w) :: nw = shape(w, 1)
+  !f2py intent(hide), depend(rpar) :: nrpar = shape(rpar, 0)
+  !f2py intent(hide), depend(ipar) :: nipar = shape(ipar, 0)
   type(settle_params) :: p
-  integer :: steps, rebuilds, stat
+  integer :: steps, rebuilds, stat, nsteps, check_every
   integer, allocatable :: samples(:)
 
   steps_done = 0
@@ -51,50 +47,21 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, period, cylinder_radius, densi
   ke = 0.0_c_double
   ke_step = 0
   status = status_invalid_input
+  if (nrpar /= n_real_params .or. nipar /= n_int_params) return
   if ((nd /= 2 .and. nd /= 3) .or. ns /= nd * 2 - 3 .or. (nw /= 0 .and. nw /= n)) return
   if (n > 0) then
     if (minval(r) <= 0.0_c_double) return
   end if
-  if (dt <= 0.0_c_double .or. skin <= 0.0_c_double .or. density <= 0.0_c_double) return
-  if (n_held < 0 .or. n_held > n) return
-  if (any(period(nd:3) /= 0.0_c_double) .or. any(period < 0.0_c_double)) return
-  if (cylinder_radius < 0.0_c_double .or. (cylinder_radius > 0.0_c_double .and. &
-      (nd /= 3 .or. any(period > 0.0_c_double)))) return
+  p = params_from_arrays(rpar, ipar, nw)
+  nsteps = ipar(ip_nsteps)
+  check_every = ipar(ip_check_every)
+  if (p%dt <= 0.0_c_double .or. p%skin <= 0.0_c_double .or. p%density <= 0.0_c_double) return
+  if (p%n_held < 0 .or. p%n_held > n) return
+  if (any(p%period(nd:3) /= 0.0_c_double) .or. any(p%period < 0.0_c_double)) return
+  if (p%cylinder_radius < 0.0_c_double .or. (p%cylinder .and. &
+      (nd /= 3 .or. p%periodic))) return
   status = status_unsupported
-  if (integrator /= integrator_algorithm2 .and. integrator /= integrator_forward_euler) return
-
-  p%box = box
-  p%period = period
-  p%periodic = any(period > 0.0_c_double)
-  p%cylinder_radius = cylinder_radius
-  p%cylinder = cylinder_radius > 0.0_c_double
-  p%density = density
-  p%estar = effective_modulus(young, poisson, young, poisson)
-  p%estar_wall = effective_modulus(young, poisson, young_wall, poisson_wall)
-  p%damping = damping
-  p%friction = friction
-  p%wall_friction = wall_friction
-  p%gravity = gravity
-  p%drag = drag
-  p%vfluid = vfluid
-  p%alpha1 = alpha1
-  p%beta1 = beta1
-  p%alpha2 = alpha2
-  p%beta2 = beta2
-  p%cutoff = cutoff
-  p%dt = dt
-  p%skin = skin
-  p%max_overlap = max_overlap_bound
-  p%ke_stop = ke_stop
-  p%ke_stop_from = ke_stop_from
-  p%n_held = n_held
-  p%integrator = integrator
-  p%nthreads = max(1, nthreads)
-  p%rotations = nw > 0
-  p%use_friction = friction > 0.0_c_double
-  p%use_drag = abs(drag) > 0.0_c_double
-  p%use_nearfield = (abs(alpha1) > 0.0_c_double .or. abs(alpha2) > 0.0_c_double) &
-                    .and. cutoff > 0.0_c_double
+  if (p%integrator /= integrator_algorithm2 .and. p%integrator /= integrator_forward_euler) return
 
   allocate(samples(nke))
   if (nd == 2) then
@@ -109,6 +76,33 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, box, period, cylinder_radius, densi
   ke_step = samples
   status = stat
 end subroutine settle
+
+!> The slots of settle's parameter arrays (the rp_* and ip_* constants of pypack_params),
+!> in the order box, period, cylinder_radius, density, young, poisson, young_wall,
+!> poisson_wall, damping, friction, wall_friction, gravity, drag, vfluid, alpha1, beta1,
+!> alpha2, beta2, cutoff, dt, skin, max_overlap, ke_stop (real_slots) and nsteps,
+!> check_every, nthreads, integrator, n_held, ke_stop_from (int_slots), 1-based; nreal and
+!> nint are the arrays' lengths. pypack/native/settle.py holds the same names in the same
+!> order; tests/test_core_api.py checks both against the constants.
+subroutine settle_slots(real_slots, int_slots, nreal, nint)
+  use, intrinsic :: iso_c_binding, only: c_int
+  use pypack_params, only: rp_box, rp_period, rp_cylinder_radius, rp_density, rp_young, &
+                           rp_poisson, rp_young_wall, rp_poisson_wall, rp_damping, rp_friction, &
+                           rp_wall_friction, rp_gravity, rp_drag, rp_vfluid, rp_alpha1, &
+                           rp_beta1, rp_alpha2, rp_beta2, rp_cutoff, rp_dt, rp_skin, &
+                           rp_max_overlap, rp_ke_stop, n_real_params, ip_nsteps, &
+                           ip_check_every, ip_nthreads, ip_integrator, ip_n_held, &
+                           ip_ke_stop_from, n_int_params
+  implicit none (type, external)
+  integer(c_int), intent(out) :: real_slots(23), int_slots(6), nreal, nint
+  real_slots = [rp_box, rp_period, rp_cylinder_radius, rp_density, rp_young, rp_poisson, &
+                rp_young_wall, rp_poisson_wall, rp_damping, rp_friction, rp_wall_friction, &
+                rp_gravity, rp_drag, rp_vfluid, rp_alpha1, rp_beta1, rp_alpha2, rp_beta2, &
+                rp_cutoff, rp_dt, rp_skin, rp_max_overlap, rp_ke_stop]
+  int_slots = [ip_nsteps, ip_check_every, ip_nthreads, ip_integrator, ip_n_held, ip_ke_stop_from]
+  nreal = n_real_params
+  nint = n_int_params
+end subroutine settle_slots
 
 !> All pairs (i, j), i < j (1-based), with |x_j - x_i| < max(r_i + r_j, cutoff) + skin,
 !> from the linked-cell grid; along axes with period(k) > 0 positions must lie in
@@ -224,7 +218,7 @@ subroutine rsa_place(x_old, r_old, nd, n_old, box, period, cylinder_radius, z_lo
 end subroutine rsa_place
 
 !> The status codes of the compiled core, in the order ok, nonfinite, overlap,
-!> rsa_saturated, invalid_input, unsupported, capacity, interrupted (pypack.core.Status).
+!> rsa_saturated, invalid_input, unsupported, capacity, interrupted (pypack.native.Status).
 subroutine status_codes(codes)
   use, intrinsic :: iso_c_binding, only: c_int
   use pypack_kinds, only: status_ok, status_nonfinite, status_overlap, status_rsa_saturated, &

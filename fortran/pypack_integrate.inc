@@ -24,7 +24,7 @@
     integer, intent(out) :: ke_step(:)
 
     real(dp), allocatable :: f(:, :), tq(:, :), mass(:), inv_m(:), inv_j(:), inv_r(:), xref(:, :)
-    real(dp), allocatable :: pair_k(:), pair_d(:)   ! per listed pair: Hertz stiffness, damping
+    type(pair_table) :: pairs                       ! per listed pair: coefficients, state
     integer, allocatable :: walls(:)                ! moving particles that can reach a wall
     type(cell_grid) :: grid
     type(neighbour_list) :: nl
@@ -63,8 +63,8 @@
     isample = 1
     next_sample = sample_step(1)
     do step = 1, nsteps
-      call compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, walls, f, &
-                          tq, step_overlap, work)
+      call compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pairs, walls, f, tq, &
+                          step_overlap, work)
       max_overlap = max(max_overlap, step_overlap)
       if (step_overlap > p%max_overlap) then
         status = status_overlap
@@ -132,7 +132,7 @@
       call grid_build(grid, x, reach, stat, p%period)
       if (stat /= status_ok) return
       call neighbour_list_build(nl, grid, x, r, p%cutoff, p%skin, rows=nm)
-      call pair_coefficients(p, n, r, mass, nl, pair_k, pair_d)
+      call pair_coefficients(p, n, r, mass, nl, pairs)
       call near_walls(p, n, nm, x, r, walls)
       xref = x
       nrebuilds = nrebuilds + 1
@@ -141,16 +141,18 @@
 
   !> Total force and moment on every particle: gravity, drag, pair contacts from the
   !> half list (Newton's third law), near-field pairs, walls. step_overlap returns the
-  !> largest delta / min(r_i, r_j) of this step. work holds the per-thread buffers of the
-  !> parallel loop (allocated here on first use; untouched with one thread). Only the
-  !> moving particles 1..nm get forces; entries nm+1..n of f and tq are scratch.
-  subroutine compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pair_k, pair_d, walls, &
-                            f, tq, step_overlap, work)
+  !> largest delta / min(r_i, r_j) of this step. pairs holds the listed pairs' law
+  !> coefficients (pair_coefficients) and contact states, each updated by its row only.
+  !> work holds the per-thread buffers of the parallel loop (allocated here on first use;
+  !> untouched with one thread). Only the moving particles 1..nm get forces; entries
+  !> nm+1..n of f and tq are scratch.
+  subroutine compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pairs, walls, f, tq, &
+                            step_overlap, work)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n, nm
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
     type(neighbour_list), intent(in) :: nl
-    real(dp), intent(in) :: pair_k(:), pair_d(:)
+    type(pair_table), intent(inout) :: pairs
     integer, intent(in) :: walls(:)
     real(dp), intent(inout) :: f(:, :), tq(:, :)
     real(dp), intent(out) :: step_overlap
@@ -191,8 +193,8 @@
       lo = int((int(t - 1, int64) * nm) / team) + 1
       hi = int((int(t, int64) * nm) / team)
       do i = lo, hi
-        call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, &
-                      work%f(:, :, t), work%tq(:, :, t), work%overlap(t))
+        call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pairs%k, pairs%d, &
+                      pairs%state, work%f(:, :, t), work%tq(:, :, t), work%overlap(t))
       end do
       !$omp end parallel
       ! The combine is split by particle, each summing its threads' parts in thread order.
@@ -213,8 +215,8 @@
       step_overlap = maxval(work%overlap)
     else
       do i = 1, nm
-        call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pair_k, pair_d, f, tq, &
-                      step_overlap)
+        call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pairs%k, pairs%d, &
+                      pairs%state, f, tq, step_overlap)
       end do
     end if
 
@@ -308,8 +310,9 @@
 
   !> Rigid walls: the floor x_nd = 0, no lid, and either the planes x_k = 0 and
   !> x_k = box(k) on each lateral axis that is not periodic, or (cylinder) the curved
-  !> wall at distance R from the vertical axis through x = y = 0. Same law as a pair
-  !> with r* = r_i, m* = m_i and the wall's E* (docs/model.md, section 2).
+  !> wall at distance R from the vertical axis through x = y = 0. The pair's law
+  !> (contact_law) with r* = r_i, m* = m_i, the wall's E* and mu_d, and the wall at rest
+  !> with no spin (docs/model.md, section 2).
   subroutine wall_contacts(p, n, walls, x, v, w, r, mass, inv_r, f, tq, step_overlap)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n, walls(:)
@@ -352,67 +355,83 @@
     subroutine wall_contact(i, wall_normal, delta)
       integer, intent(in) :: i
       real(dp), intent(in) :: wall_normal(nd), delta
-      real(dp) :: fvec(nd), mvec(ns), wi(ns), zero_spin(ns)
+      real(dp) :: fvec(nd), mvec(ns), dv(nd), u(nd), rate
+      type(contact_state) :: state      ! no slot per wall contact yet (see contact_state)
       step_overlap = max(step_overlap, delta * inv_r(i))
-      wi = 0.0_dp
-      zero_spin = 0.0_dp
-      if (p%rotations) wi = w(:, i)
-      call contact_law(p, wall_normal, delta, r(i), mass(i), p%estar_wall, p%wall_friction, &
-                       -v(:, i), r(i), 0.0_dp, wi, zero_spin, fvec, mvec)
+      dv = -v(:, i)                                             ! wall velocity minus v_i
+      rate = -dot_product(dv, wall_normal)                      ! d(delta)/dt
+      u = 0.0_dp
+      if (p%wall_friction > 0.0_dp) then
+        ! Sliding velocity of i's contact point r_i n against the wall (eq. 14 corrected,
+        ! docs/model.md, section 6), its normal part removed after the spin term.
+        u = dv
+        if (p%rotations) u = u - spin_cross(w(:, i), r(i) * wall_normal)
+        u = u - dot_product(u, wall_normal) * wall_normal
+      end if
+      call contact_law(nd, wall_normal, delta, rate, hertz_stiffness(p%estar_wall, r(i)), &
+                       damping_coefficient(p%estar_wall, r(i), mass(i), p%damping), &
+                       p%wall_friction, u, p%rotations, state, fvec, mvec)
       f(:, i) = f(:, i) + fvec
       if (p%rotations) tq(:, i) = tq(:, i) + r(i) * mvec
     end subroutine wall_contact
   end subroutine wall_contacts
 
-  !> Hertz coefficients of every listed pair (paper eq. 7, corrected: docs/model.md, section 6), computed once
-  !> per list build: F_n = k delta^(3/2) + d delta^(1/4) d(delta)/dt with
-  !> k = (4/3) E* sqrt(r*) and d = 2 xi sqrt(2 sqrt(r*) E* m*).
-  subroutine pair_coefficients(p, n, r, mass, nl, pair_k, pair_d)
+  !> Law coefficients of every listed pair, computed once per list build: Hertz stiffness
+  !> k = (4/3) E* sqrt(r*) (paper eq. 7, corrected: docs/model.md, section 6) and
+  !> Wellmann-Wriggers damping d = 2 xi sqrt(2 sqrt(r*) E* m*) (eq. 10), with r* and m* of
+  !> eqs. 8 and 11. The contact states are made fresh (they hold nothing yet).
+  subroutine pair_coefficients(p, n, r, mass, nl, pairs)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n
     real(dp), intent(in) :: r(n), mass(n)
     type(neighbour_list), intent(in) :: nl
-    real(dp), allocatable, intent(inout) :: pair_k(:), pair_d(:)
+    type(pair_table), intent(inout) :: pairs
     integer :: i, j, k
     real(dp) :: rstar, mstar
-    if (allocated(pair_k)) then
-      if (size(pair_k) < nl%npairs) deallocate(pair_k, pair_d)
+    if (allocated(pairs%k)) then
+      if (size(pairs%k) < nl%npairs) deallocate(pairs%k, pairs%d, pairs%state)
     end if
-    if (.not. allocated(pair_k)) allocate(pair_k(max(1, nl%npairs)), pair_d(max(1, nl%npairs)))
+    if (.not. allocated(pairs%k)) then
+      allocate(pairs%k(max(1, nl%npairs)), pairs%d(max(1, nl%npairs)), &
+               pairs%state(max(1, nl%npairs)))
+    end if
     do i = 1, n
       do k = nl%start(i), nl%start(i + 1) - 1
         j = nl%items(k)
         rstar = r(i) * r(j) / (r(i) + r(j))
         mstar = mass(i) * mass(j) / (mass(i) + mass(j))
-        pair_k(k) = hertz_elastic(1.0_dp, p%estar, rstar)
-        pair_d(k) = hertz_damping(1.0_dp, p%estar, rstar, mstar, p%damping)
+        pairs%k(k) = hertz_stiffness(p%estar, rstar)
+        pairs%d(k) = damping_coefficient(p%estar, rstar, mstar, p%damping)
+        pairs%state(k) = contact_state()
       end do
     end do
   end subroutine pair_coefficients
 
-  !> Forces of the pairs (i, j > i) in particle i's neighbour row: Hertz contacts with
-  !> damping (coefficients from pair_coefficients), sliding friction and its moments
-  !> (the law of contact_law, written out for the hot loop), and the near-field force
-  !> within its cut-off. The Fortran unit tests check both against hand-computed forces.
+  !> Forces of the pairs (i, j > i) in particle i's neighbour row: the contact law
+  !> (contact_law: Hertz with damping, coefficients from pair_coefficients, sliding
+  !> friction and its moments) on each touching pair with its state slot, and the
+  !> near-field force within its cut-off. The Fortran unit tests check both against
+  !> hand-computed forces.
   !> Two passes over the row, in chunks: a branch-free pass gathers the listed pairs that
   !> touch, then the contact law runs on those only (half of a row's pairs are within
   !> the skin but not touching); the near-field pass runs only when the scene has one.
   !> Explicit-shape dummies (w and tq assumed-size: untouched with rotations off) let
   !> the compiler address them with unit stride.
-  subroutine pair_row(p, i, n, x, v, w, r, inv_r, start, items, pair_k, pair_d, f, tq, &
-                      step_overlap)
+  subroutine pair_row(p, i, n, x, v, w, r, inv_r, start, items, pair_k, pair_d, state, f, &
+                      tq, step_overlap)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: i, n
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(ns, *), r(n), inv_r(n)
     integer, intent(in) :: start(n + 1), items(*)
     real(dp), intent(in) :: pair_k(*), pair_d(*)
+    type(contact_state), intent(inout) :: state(*)
     real(dp), intent(inout) :: f(nd, n), tq(ns, *), step_overlap
     integer, parameter :: chunk = 64
     integer :: j, k, c, nc, k0, kend, ck(chunk)
     real(dp) :: cd2(chunk)
     real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), nvec(nd), dv(nd), u(nd), fi(nd), fvec(nd), &
-                mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, sq, fn, speed2, fnear, rc2, &
-                overlap, inv_period(nd)
+                mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, fnear, rc2, overlap, &
+                inv_period(nd)
 
     ! Minimum image without a division per pair: anint(dx / L) is 0 on open axes.
     inv_period = 0.0_dp
@@ -455,25 +474,19 @@
         overlap = max(overlap, delta * max(inv_r(i), inv_r(j)))
         dv = v(:, j) - vi
         rate = -sum(dv * nvec)                                  ! d(delta)/dt
-        sq = sqrt(delta)
-        fn = max(0.0_dp, pair_k(k) * delta * sq + pair_d(k) * sqrt(sq) * rate)  ! >= 0
-        fvec = -fn * nvec
-        if (p%use_friction .and. fn > 0.0_dp) then
+        u = 0.0_dp
+        if (p%use_friction) then
           ! Tangential contact-point sliding velocity (eq. 14 corrected, docs/model.md, section 6):
           ! (v_j - r_j w_j x n) - (v_i + r_i w_i x n), minus its normal part -rate n;
           ! the spin terms are normal to n already.
           u = dv + rate * nvec
           if (p%rotations) u = u - spin_cross(rj * w(:, j) + wi, nvec)
-          speed2 = sum(u * u)
-          if (speed2 > tiny_slip**2) then
-            u = (p%friction * fn / sqrt(speed2)) * u            ! F_t = mu_d F_n tau
-            fvec = fvec + u
-            if (p%rotations) then                               ! m = r^C x F_t on i and j
-              mvec = wedge(nvec, u)
-              ti = ti + ri * mvec
-              tq(:, j) = tq(:, j) + rj * mvec
-            end if
-          end if
+        end if
+        call contact_law(nd, nvec, delta, rate, pair_k(k), pair_d(k), p%friction, u, &
+                         p%rotations, state(k), fvec, mvec)
+        if (p%rotations .and. p%use_friction) then              ! m = r^C x F_t on i and j
+          ti = ti + ri * mvec
+          tq(:, j) = tq(:, j) + rj * mvec
         end if
         fi = fi + fvec
         f(:, j) = f(:, j) - fvec
@@ -497,31 +510,6 @@
     f(:, i) = f(:, i) + fi
     if (p%rotations) tq(:, i) = tq(:, i) + ti
   end subroutine pair_row
-
-  !> Force on i of one contact (docs/model.md, section 2) with friction coefficient mu, and mvec = n x F_t, whose moments are
-  !> r_i mvec on i and r_j mvec on j. dv = v_j - v_i; for a wall, r_j = 0 and w_j = 0.
-  pure subroutine contact_law(p, nvec, delta, rstar, mstar, estar, mu, dv, ri, rj, wi, wj, &
-                              fvec, mvec)
-    type(settle_params), intent(in) :: p
-    real(dp), intent(in) :: nvec(nd), delta, rstar, mstar, estar, mu, dv(nd), ri, rj, wi(ns), &
-                            wj(ns)
-    real(dp), intent(out) :: fvec(nd), mvec(ns)
-    real(dp) :: fn, u(nd), slip, speed
-
-    fn = normal_force(delta, -dot_product(dv, nvec), estar, rstar, mstar, p%damping)
-    fvec = -fn * nvec
-    mvec = 0.0_dp
-    if (mu <= 0.0_dp .or. fn <= 0.0_dp) return
-    ! Sliding velocity of the contact points, r_i^C = r_i n, r_j^C = -r_j n (eq. 14 corrected).
-    u = dv
-    if (p%rotations) u = u - spin_cross(wj, rj * nvec) - spin_cross(wi, ri * nvec)
-    u = u - dot_product(u, nvec) * nvec
-    speed = sqrt(dot_product(u, u))
-    if (speed <= tiny_slip) return
-    slip = mu * fn / speed
-    fvec = fvec + slip * u                                      ! F_t = mu_d F_n tau
-    if (p%rotations) mvec = wedge(nvec, slip * u)
-  end subroutine contact_law
 
   !> One theta = 0 step (docs/model.md, section 3) of the particles 1..n (the moving
   !> ones). Algorithm 2 advances x with v(t+dt); forward Euler

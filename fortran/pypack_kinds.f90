@@ -10,7 +10,7 @@ module pypack_kinds
 
   real(dp), parameter :: pi = 3.141592653589793238462643383279502884_dp
 
-  ! Status codes returned by every library procedure (never `stop`). pypack/core.py
+  ! Status codes returned by every library procedure (never `stop`). pypack/native/status.py
   ! holds the same table (class Status) and turns each code into a typed Python
   ! exception; tests/test_core_api.py checks that both tables agree.
   integer, parameter :: status_ok = 0

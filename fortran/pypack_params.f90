@@ -1,17 +1,61 @@
 !> The scalars of one settling stage, gathered once by the API layer.
 !> Feature switches (rotations, friction, drag, near-field) are fixed here, outside the
 !> step loop, so that each scene pays only for the physics it has (docs/model.md, section 3).
+!> The f2py routine settle takes them as one real and one integer parameter array, whose
+!> slots are the rp_* and ip_* constants below (exported to Python by settle_slots in
+!> pypack_core_api.f90); params_from_arrays unpacks them.
 module pypack_params
   use, intrinsic :: iso_c_binding, only: c_int
   use pypack_kinds, only: dp
+  use pypack_contact, only: contact_state, effective_modulus
   implicit none (type, external)
   private
-  public :: settle_params, thread_forces, progress_callback, integrator_algorithm2, integrator_forward_euler, tiny_slip
+  public :: settle_params, pair_table, thread_forces, progress_callback, params_from_arrays
+  public :: integrator_algorithm2, integrator_forward_euler
+  public :: rp_box, rp_period, rp_cylinder_radius, rp_density, rp_young, rp_poisson, &
+            rp_young_wall, rp_poisson_wall, rp_damping, rp_friction, rp_wall_friction, &
+            rp_gravity, rp_drag, rp_vfluid, rp_alpha1, rp_beta1, rp_alpha2, rp_beta2, &
+            rp_cutoff, rp_dt, rp_skin, rp_max_overlap, rp_ke_stop, n_real_params
+  public :: ip_nsteps, ip_check_every, ip_nthreads, ip_integrator, ip_n_held, &
+            ip_ke_stop_from, n_int_params
 
   integer, parameter :: integrator_algorithm2 = 0      !< paper's Algorithm 2: x(t+dt) = x(t) + dt v(t+dt)
   integer, parameter :: integrator_forward_euler = 1   !< eq. 21 read literally: x(t+dt) = x(t) + dt v(t)
-  !> Sliding speeds below this (m/s) have no direction: no friction force (docs/model.md, section 2).
-  real(dp), parameter :: tiny_slip = 1.0e-12_dp
+
+  ! Slots (1-based) of the real parameter array; a vector takes the slots up to the next
+  ! constant. SI units; the material's E and nu are turned into E* here (paper eq. 8).
+  integer, parameter :: rp_box = 1               !< (3) domain lengths along the lateral axes
+  integer, parameter :: rp_period = 4            !< (3) period of each axis (0: open)
+  integer, parameter :: rp_cylinder_radius = 7   !< R of a vertical cylinder (0: box)
+  integer, parameter :: rp_density = 8
+  integer, parameter :: rp_young = 9             !< particles' E and nu
+  integer, parameter :: rp_poisson = 10
+  integer, parameter :: rp_young_wall = 11       !< walls' E and nu
+  integer, parameter :: rp_poisson_wall = 12
+  integer, parameter :: rp_damping = 13          !< xi
+  integer, parameter :: rp_friction = 14         !< mu_d between particles
+  integer, parameter :: rp_wall_friction = 15    !< mu_d against the walls
+  integer, parameter :: rp_gravity = 16
+  integer, parameter :: rp_drag = 17
+  integer, parameter :: rp_vfluid = 18           !< (3) fluid velocity
+  integer, parameter :: rp_alpha1 = 21           !< near-field law (paper eq. 5)
+  integer, parameter :: rp_beta1 = 22
+  integer, parameter :: rp_alpha2 = 23
+  integer, parameter :: rp_beta2 = 24
+  integer, parameter :: rp_cutoff = 25
+  integer, parameter :: rp_dt = 26
+  integer, parameter :: rp_skin = 27
+  integer, parameter :: rp_max_overlap = 28      !< bound on delta / min(r_i, r_j)
+  integer, parameter :: rp_ke_stop = 29
+  integer, parameter :: n_real_params = 29
+  ! Slots of the integer parameter array.
+  integer, parameter :: ip_nsteps = 1
+  integer, parameter :: ip_check_every = 2       !< steps between progress calls (0: none)
+  integer, parameter :: ip_nthreads = 3
+  integer, parameter :: ip_integrator = 4
+  integer, parameter :: ip_n_held = 5
+  integer, parameter :: ip_ke_stop_from = 6
+  integer, parameter :: n_int_params = 6
 
   type :: settle_params
     real(dp) :: box(3) = 0.0_dp          !< domain lengths (L, B) along the lateral axes, m
@@ -44,6 +88,15 @@ module pypack_params
     logical :: cylinder = .false.        !< curved wall instead of the lateral planes (3D)
   end type settle_params
 
+  !> Per listed pair, in the neighbour list's order (slot k of row i is pair (i, items(k))):
+  !> the law's coefficients, computed at each list build (docs/model.md, section 2), and
+  !> the contact's state (pypack_contact's contact_state, empty today).
+  type :: pair_table
+    real(dp), allocatable :: k(:)                    !< Hertz stiffness (4/3) E* sqrt(r*)
+    real(dp), allocatable :: d(:)                    !< damping 2 xi sqrt(2 sqrt(r*) E* m*)
+    type(contact_state), allocatable :: state(:)
+  end type pair_table
+
   !> The caller's progress callback, asked every check_every steps with the steps done;
   !> a non-zero answer ends the stage with status_interrupted. Through it the Python
   !> layer handles Ctrl-C within a fraction of a second during a long stage.
@@ -63,4 +116,50 @@ module pypack_params
     real(dp), allocatable :: tq(:, :, :)       !< (ns, n or 0, threads)
     real(dp), allocatable :: overlap(:)        !< (threads) largest delta / r of the step
   end type thread_forces
+
+contains
+
+  !> The stage's parameters from the arrays of the f2py settle (slots rp_*, ip_*); nw > 0:
+  !> rotations on. Derived switches and E* are set here; the caller checks the ranges.
+  pure function params_from_arrays(rpar, ipar, nw) result(p)
+    real(dp), intent(in) :: rpar(n_real_params)
+    integer, intent(in) :: ipar(n_int_params), nw
+    type(settle_params) :: p
+    real(dp) :: young, poisson
+
+    young = rpar(rp_young)
+    poisson = rpar(rp_poisson)
+    p%box = rpar(rp_box:rp_box + 2)
+    p%period = rpar(rp_period:rp_period + 2)
+    p%periodic = any(p%period > 0.0_dp)
+    p%cylinder_radius = rpar(rp_cylinder_radius)
+    p%cylinder = p%cylinder_radius > 0.0_dp
+    p%density = rpar(rp_density)
+    p%estar = effective_modulus(young, poisson, young, poisson)
+    p%estar_wall = effective_modulus(young, poisson, rpar(rp_young_wall), rpar(rp_poisson_wall))
+    p%damping = rpar(rp_damping)
+    p%friction = rpar(rp_friction)
+    p%wall_friction = rpar(rp_wall_friction)
+    p%gravity = rpar(rp_gravity)
+    p%drag = rpar(rp_drag)
+    p%vfluid = rpar(rp_vfluid:rp_vfluid + 2)
+    p%alpha1 = rpar(rp_alpha1)
+    p%beta1 = rpar(rp_beta1)
+    p%alpha2 = rpar(rp_alpha2)
+    p%beta2 = rpar(rp_beta2)
+    p%cutoff = rpar(rp_cutoff)
+    p%dt = rpar(rp_dt)
+    p%skin = rpar(rp_skin)
+    p%max_overlap = rpar(rp_max_overlap)
+    p%ke_stop = rpar(rp_ke_stop)
+    p%ke_stop_from = ipar(ip_ke_stop_from)
+    p%n_held = ipar(ip_n_held)
+    p%integrator = ipar(ip_integrator)
+    p%nthreads = max(1, ipar(ip_nthreads))
+    p%rotations = nw > 0
+    p%use_friction = p%friction > 0.0_dp
+    p%use_drag = abs(p%drag) > 0.0_dp
+    p%use_nearfield = (abs(p%alpha1) > 0.0_dp .or. abs(p%alpha2) > 0.0_dp) &
+                      .and. p%cutoff > 0.0_dp
+  end function params_from_arrays
 end module pypack_params

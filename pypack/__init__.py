@@ -23,25 +23,29 @@ from .errors import (
 
 if TYPE_CHECKING:
     from . import analysis, export
-    from .core import neighbour_pairs, simulate
+    from .native.neighbours import neighbour_pairs
+    from .native.settle import simulate
+    from .native.state import State
     from .packing.generate import generate
-    from .packing.records import Pack, State
+    from .packing.records import Pack, PackInfo, StageState
     from .scene.container import Scene
     from .study.run import open_study, run_study
 
 #: Public name -> the module that defines it (a subpackage: the name is the module).
 _LAZY = {
     "analysis": ".analysis", "export": ".export",
-    "neighbour_pairs": ".core", "simulate": ".core", "generate": ".packing.generate",
-    "Pack": ".packing.records", "State": ".packing.records", "Scene": ".scene.container",
+    "neighbour_pairs": ".native.neighbours", "simulate": ".native.settle",
+    "generate": ".packing.generate",
+    "Pack": ".packing.records", "PackInfo": ".packing.records",
+    "StageState": ".packing.records", "State": ".native.state", "Scene": ".scene.container",
     "open_study": ".study.run", "run_study": ".study.run",
 }
 
 __all__ = [
-    "ConfirmationRequired", "OutputError", "Pack", "ParameterError", "PypackError",
-    "RSASaturationError", "RunInterrupted", "Scene", "State", "UnsettledPackWarning",
-    "UnstableStepError", "__version__", "analysis", "export", "generate", "neighbour_pairs",
-    "open_study", "run_study", "simulate",
+    "ConfirmationRequired", "OutputError", "Pack", "PackInfo", "ParameterError",
+    "PypackError", "RSASaturationError", "RunInterrupted", "Scene", "StageState", "State",
+    "UnsettledPackWarning", "UnstableStepError", "__version__", "analysis", "export",
+    "generate", "neighbour_pairs", "open_study", "run_study", "simulate",
 ]
 
 

@@ -413,6 +413,20 @@ def _how(signum: int) -> str:
             f"interrupted by {signal.Signals(signum).name}")
 
 
+def _after_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while a KeyboardInterrupt unwound: a signal that stopped
+    an import half-way can leave the imported module's own clean-up failing (SciPy's
+    ``ndimage`` raises NameError then). The signal is what happened."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    while link is not None and id(link) not in seen:
+        if isinstance(link, KeyboardInterrupt):
+            return True
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    return False
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``pypack`` command with ``argv`` (default: ``sys.argv[1:]``); returns the
     exit status: 0, 2 for a user's error, 128 + the signal's number when stopped by
@@ -426,7 +440,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
             try:
-                return int(args.func(args))
+                try:
+                    return int(args.func(args))
+                except Exception as exc:
+                    if _after_interrupt(exc):
+                        raise KeyboardInterrupt from exc
+                    raise
             except RunInterrupted as exc:
                 return _fail(exc, args.debug, f"pypack: {exc}", 128 + exc.signum)
             except KeyboardInterrupt as exc:

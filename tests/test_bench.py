@@ -1,9 +1,11 @@
-"""The paper's scenes in one home, the settled beds of pypack.bench.beds and the machine
-probing of the benchmark."""
+"""The paper's scenes in one home, the settled beds of pypack.bench.beds, the machine
+probing of the benchmark and the tables of the workflows (pypack.bench.tables)."""
 
 from __future__ import annotations
 
+import csv
 import math
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +13,7 @@ import pytest
 
 import pypack
 from pypack.analysis.contacts import contacts_per_particle
-from pypack.bench import beds
+from pypack.bench import beds, machine, tables
 from pypack.bench import benchmark as bench
 from pypack.scene import paper
 from pypack.study import Study
@@ -141,3 +143,69 @@ def test_format_table_rows() -> None:
     lines = text.splitlines()
     assert lines[0].startswith("| group | case |") and len(lines) == 3
     assert "| 2.00 | 500 | 1.00 | 2.00, 2.10 | 2.20 | 1 | 4.50 |" in lines[2]
+
+
+def test_the_benchmark_still_offers_the_machine_names() -> None:
+    """``pypack bench`` and older callers import them from the benchmark module."""
+    assert bench.machine_info is machine.machine_info
+    assert bench.format_machine is machine.format_machine
+
+
+def test_revision_is_the_checkouts_commit(tmp_path: Path) -> None:
+    root = Path(__file__).parents[1]
+    head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                          capture_output=True, text=True, check=False).stdout.strip()
+    if not head:
+        pytest.skip("not a git checkout")
+    found = machine.revision(root / "pypack")
+    assert found in (head, f"{head} + changes")
+    assert machine.revision(tmp_path) == ""
+
+
+# ---------------------------------------------------------------------------------------
+# Tables of the workflows
+# ---------------------------------------------------------------------------------------
+
+
+def test_write_csv_formats_floats_only(tmp_path: Path) -> None:
+    rows = [{"name": "a", "n": 3, "ok": True, "x": 1.0 / 3.0},
+            {"name": "b|c", "n": 12345678, "ok": False, "x": 2.5e-12}]
+    path = tables.write_csv(tmp_path / "t.csv", rows, lead={"run": "r1"})
+    assert path == tmp_path / "t.csv"
+    with path.open(newline="") as fh:
+        back = list(csv.DictReader(fh))
+    assert list(back[0]) == ["run", "name", "n", "ok", "x"]
+    assert back[0] == {"run": "r1", "name": "a", "n": "3", "ok": "True", "x": "0.333333"}
+    assert back[1]["n"] == "12345678" and back[1]["x"] == "2.5e-12"
+    tables.write_csv(tmp_path / "all.csv", rows, digits=None, fields=["x", "name"],
+                     extra="ignore")
+    with (tmp_path / "all.csv").open(newline="") as fh:
+        back = list(csv.DictReader(fh))
+    assert back == [{"x": repr(1.0 / 3.0), "name": "a"}, {"x": "2.5e-12", "name": "b|c"}]
+    with pytest.raises(ValueError):
+        tables.write_csv(tmp_path / "bad.csv", rows, fields=["x"])
+    assert tables.write_csv(tmp_path / "none.csv", []) is None
+    assert not (tmp_path / "none.csv").exists()
+
+
+def test_markdown_table() -> None:
+    text = tables.markdown_table(["a", "b"], [[1, "x|y"], [2.5, ""]])
+    assert text.splitlines() == ["| a | b |", "|---|---|", "| 1 | x/y |", "| 2.5 |  |"]
+    assert tables.markdown_table(["only"], []) == "| only |\n|---|"
+
+
+@pytest.mark.parametrize(("value", "digits", "text"), [
+    (0.0, 2, "0"), (None, 2, "–"), (float("nan"), 2, "–"), (0.012345, 2, "0.012"),
+    (0.012345, 3, "0.0123"), (-1.5, 2, "-1.5"), (12345.0, 2, "1.2e+04"),
+    (5e-4, 2, "5.0e-04"), (3, 2, "3")])
+def test_significant(value: float | None, digits: int, text: str) -> None:
+    assert tables.significant(value, digits) == text
+
+
+def test_command_line_names_no_machine_path(tmp_path: Path) -> None:
+    root = Path(__file__).parents[1]
+    script = root / "workflows" / "scale" / "run.py"
+    assert tables.command_line(script, ["--floors", "0.3", "--out", "my dir"]) == \
+        "python workflows/scale/run.py --floors 0.3 --out 'my dir'"
+    assert tables.command_line(script, []) == "python workflows/scale/run.py"
+    assert tables.command_line(tmp_path / "loose.py", ["-q"]) == "python loose.py -q"

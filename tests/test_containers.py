@@ -17,7 +17,7 @@ from scipy import integrate
 
 import pypack
 from pypack.analysis.density import max_height, packing_density
-from pypack.core import rng_state
+from pypack.native.rsa import rng_state
 from pypack.packing.layers import LayerPlacer
 
 REFERENCE = Path(__file__).parent / "data" / "packs_before_restructure.npz"

@@ -1,4 +1,5 @@
-"""The f2py boundary: the status table, capacity overflow, refused integrator codes."""
+"""The f2py boundary: the status table, the parameter slots, capacity overflow, refused
+integrator codes."""
 
 from __future__ import annotations
 
@@ -6,12 +7,21 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 from faults import terminal_sigint
 
 from pypack import _core
-from pypack.core import Status
+from pypack.native.settle import (
+    INTEGER_PARAMETERS,
+    REAL_PARAMETERS,
+    parameter_arrays,
+    parameter_slots,
+)
+from pypack.native.status import Status
 
-KINDS = Path(__file__).resolve().parents[1] / "fortran" / "pypack_kinds.f90"
+FORTRAN = Path(__file__).resolve().parents[1] / "fortran"
+KINDS = FORTRAN / "pypack_kinds.f90"
+PARAMS = FORTRAN / "pypack_params.f90"
 
 
 def test_python_status_table_equals_the_fortran_one() -> None:
@@ -47,17 +57,67 @@ def test_rsa_layer_reports_capacity_overflow() -> None:
     assert status == Status.CAPACITY and n_new == 5
 
 
-def _settle_args(integrator: int) -> dict:
+def test_python_parameter_slots_equal_the_fortran_constants() -> None:
+    source = PARAMS.read_text()
+    constants = {f"{kind}_{name}": int(slot) for kind, name, slot in
+                 re.findall(r"integer, parameter :: (rp|ip)_(\w+)\s*=\s*(\d+)", source)}
+    slots = parameter_slots()
+    assert {f"rp_{k}": v.start + 1 for k, v in slots.real.items()} | \
+        {f"ip_{k}": v + 1 for k, v in slots.integer.items()} == constants
+    assert set(slots.real) == set(REAL_PARAMETERS)
+    assert set(slots.integer) == set(INTEGER_PARAMETERS)
+    width = {k: v.stop - v.start for k, v in slots.real.items()}
+    assert width == {k: 3 if k in ("box", "period", "vfluid") else 1 for k in REAL_PARAMETERS}
+    n_real = int(re.search(r"n_real_params = (\d+)", source).group(1))
+    n_int = int(re.search(r"n_int_params = (\d+)", source).group(1))
+    assert (slots.n_real, slots.n_int) == (n_real, n_int) == (sum(width.values()), 6)
+
+
+def test_parameter_arrays_are_filled_by_name_and_refuse_missing_or_unknown_names() -> None:
+    real, integer = _settle_parameters(0)
+    rpar, ipar = parameter_arrays(real, integer)
+    slots = parameter_slots()
+    assert rpar[slots.real["young"]] == 1e8 and rpar[slots.real["dt"]] == 1e-5
+    np.testing.assert_array_equal(rpar[slots.real["box"]], [1.0, 0.0, 0.0])
+    assert ipar[slots.integer["nsteps"]] == 10 and ipar.dtype == np.intc
+    with pytest.raises(ValueError, match=r"missing \['young'\], unknown \['yuong'\]"):
+        parameter_arrays({k: v for k, v in real.items() if k != "young"} | {"yuong": 1e8},
+                         integer)
+    with pytest.raises(ValueError, match=r"missing \['nsteps'\]"):
+        parameter_arrays(real, {k: v for k, v in integer.items() if k != "nsteps"})
+    with pytest.raises(ValueError, match="box takes 3 values, got 2"):
+        parameter_arrays(real | {"box": [1.0, 0.0]}, integer)
+
+
+def _settle_parameters(integrator: int) -> tuple[dict, dict]:
+    """The named parameters of a small 2D stage (two discs on the floor, no friction)."""
+    real = {"box": [1.0, 0.0, 0.0], "period": np.zeros(3), "cylinder_radius": 0.0,
+            "density": 1000.0, "young": 1e8, "poisson": 0.25, "young_wall": 1e8,
+            "poisson_wall": 0.25, "damping": 0.1, "friction": 0.0, "wall_friction": 0.0,
+            "gravity": 2.0, "drag": 0.0, "vfluid": np.zeros(3), "alpha1": 0.0, "beta1": 0.0,
+            "alpha2": 0.0, "beta2": 0.0, "cutoff": 0.0, "dt": 1e-5, "skin": 0.002,
+            "max_overlap": 0.1, "ke_stop": 0.0}
+    integer = {"nsteps": 10, "check_every": 0, "nthreads": 1, "integrator": integrator,
+               "n_held": 0, "ke_stop_from": 0}
+    return real, integer
+
+
+def _settle_args(integrator: int, **integers: int) -> dict:
+    """Keyword arguments of ``_core.settle`` for that stage; ``integers`` replace some of
+    its integer parameters by name."""
+    real, integer = _settle_parameters(integrator)
+    rpar, ipar = parameter_arrays(real, integer | integers)
     n = 2
     return dict(x=np.asfortranarray([[0.1, 0.3], [0.1, 0.1]]), v=np.zeros((2, n), order="F"),
-                w=np.zeros((1, 0), order="F"), r=np.full(n, 0.01), box=np.array([1.0, 0, 0]),
-                period=np.zeros(3), cylinder_radius=0.0,
-                density=1000.0, young=1e8, poisson=0.25, young_wall=1e8, poisson_wall=0.25,
-                damping=0.1, friction=0.0, wall_friction=0.0, gravity=2.0, drag=0.0,
-                vfluid=np.zeros(3), alpha1=0.0, beta1=0.0, alpha2=0.0, beta2=0.0, cutoff=0.0,
-                dt=1e-5, skin=0.002, max_overlap_bound=0.1, ke_stop=0.0, ke_stop_from=0,
-                integrator=integrator, n_held=0, nthreads=1, nsteps=10, nke=2, check_every=0,
-                progress=lambda steps: 0)
+                w=np.zeros((1, 0), order="F"), r=np.full(n, 0.01), rpar=rpar, ipar=ipar,
+                nke=2, progress=lambda steps: 0)
+
+
+def test_settle_refuses_parameter_arrays_of_another_length() -> None:
+    args = _settle_args(0)
+    for key in ("rpar", "ipar"):
+        short = args | {key: args[key][:-1]}
+        assert _core.settle(**short)[-1] == Status.INVALID_INPUT
 
 
 def test_unknown_integrator_code_is_refused_not_run() -> None:
@@ -77,7 +137,7 @@ def test_progress_callback_is_asked_every_check_every_steps_and_can_stop() -> No
         asked.append(steps)
         return 1 if steps >= 6 else 0
 
-    args = _settle_args(0) | {"nsteps": 10, "check_every": 3, "progress": progress}
+    args = _settle_args(0, nsteps=10, check_every=3) | {"progress": progress}
     steps, *_, status = _core.settle(**args)
     assert asked == [3, 6]
     assert status == Status.INTERRUPTED and steps == 6
@@ -120,8 +180,6 @@ def test_ctrl_c_ends_a_long_stage_within_a_second(tmp_path) -> None:
 
 
 def test_simulate_inputs_name_what_is_wrong_and_take_numpy_scalars() -> None:
-    import pytest
-
     import pypack
 
     scene = pypack.Scene.from_dict({"domain": {"dimension": 2, "length": 0.4, "height": 0.2}})

@@ -105,7 +105,7 @@ def test_redrawn_radii_lean_small_near_saturation():
     """Default RSA (a new radius each try, docs/model.md §1) on a dense layer: large radii fail more
     often, so the placed mean radius falls below the law's; with keep_radius it does not.
     A dilute layer (almost every try accepted) follows the law either way."""
-    from pypack.core import rng_state, rsa_layer
+    from pypack.native.rsa import rng_state, rsa_layer
     law = {"particles.distribution": "gaussian", "particles.mean": 0.01,      # example 5.2
            "particles.std": 0.001, "particles.min": 0.007, "particles.max": 0.013,
            "domain.length": 1.0}

@@ -144,6 +144,49 @@ def test_the_library_does_not_import_the_lab() -> None:
     assert not hits, hits
 
 
+def _architecture_rooms() -> list[tuple[list[str], set[str]]]:
+    """The rooms table of docs/architecture.md: (rooms of a row, the rooms it uses)."""
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    table = text.split("## The rooms", 1)[1].split("\n\n| room |", 1)[1].split("\n\n")[0]
+    rows = []
+    for line in table.splitlines()[2:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        names = re.findall(r"`([a-z_]+)(?:/|\.py)`", cells[0])
+        uses = set() if cells[-1] == "—" else {u.strip() for u in cells[-1].split(",")}
+        rows.append((["pypack." + n for n in names], {"pypack." + u for u in uses}))
+    return rows
+
+
+def test_the_architecture_page_says_what_each_room_uses() -> None:
+    """docs/architecture.md's rooms table: every room is in it, its "uses" column is the
+    code's (errors and _version left out), and a room uses only rooms above it."""
+    graph = room_graph()
+    rows = _architecture_rooms()
+    listed = [room for names, _ in rows for room in names]
+    assert set(graph) - {"pypack.__main__"} == set(listed), set(graph) ^ set(listed)
+    above: set[str] = set()
+    for names, uses in rows:
+        for room in names:
+            actual = graph[room] - {"pypack.errors", "pypack._version"}
+            assert actual == uses, f"{room} uses {sorted(actual)}, the page says {sorted(uses)}"
+            assert actual <= above, f"{room} uses {sorted(actual - above)}, listed below it"
+        above.update(names)
+
+
+def test_only_native_calls_the_compiled_core() -> None:
+    """``pypack._core`` is imported by the modules of pypack.native and by no other."""
+    callers = []
+    for path in PACKAGE.rglob("*.py"):
+        name = _module_name(path)
+        for node in _imports(ast.parse(path.read_text(), str(path))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [f"{node.module or ''}.{a.name}" for a in node.names])
+            if any(n.endswith("_core") or n.endswith("._core") for n in names) or (
+                    isinstance(node, ast.ImportFrom) and (node.module or "").endswith("_core")):
+                callers.append(name)
+    assert callers and all(c.startswith("pypack.native.") for c in callers), callers
+
+
 def test_no_module_is_named_like_a_standard_library_module() -> None:
     clashes = [name for name in import_graph()
                if name.rpartition(".")[2] in sys.stdlib_module_names]

@@ -24,10 +24,7 @@ DOCUMENTS = [README, *DOCS, *WORKFLOW_PAGES]
 
 #: Workflow pages that broke these rules when the rules were written; each is expected
 #: to fail until it is cleaned (a cleaned page passes as XPASS).
-BEING_CLEANED = {
-    "workflows/accuracy/README.md",
-    "workflows/stability/README.md",
-}
+BEING_CLEANED: set[str] = set()
 
 #: Pages linked from the README that are still being written: a link to one is checked
 #: once it exists.

@@ -256,7 +256,7 @@ def test_max_tries_beyond_32_bits_is_refused(value: int) -> None:
 
 def test_the_largest_max_tries_reaches_the_core() -> None:
     """One sphere into an empty slab with max_tries = 2^31 - 1: placed, no OverflowError."""
-    from pypack.core import rng_state, rsa_place
+    from pypack.native.rsa import rng_state, rsa_place
 
     scene = scene_of({"radius": 0.01}, layers={"max_tries": INT32_MAX})
     x, placed, tries = rsa_place(np.zeros((0, 2)), np.zeros(0), scene, 0.0, 0.1,

@@ -235,3 +235,32 @@ def test_a_signal_during_start_up_prints_one_line(tmp_path, sig):
         assert len(lines_of(err)) == 1, err
         assert lines_of(err)[0].startswith("pypack: interrupted"), err
         assert not (tmp_path / "s.nc.lock").exists()
+
+
+def test_an_import_broken_by_the_interrupt_is_reported_as_the_interrupt(tmp_path, monkeypatch,
+                                                                        capsys):
+    """A signal that stops an import half-way can make the imported module's own clean-up
+    fail (SciPy's ndimage then raises NameError during the KeyboardInterrupt): the
+    command still says it was interrupted, in one line, with 130; an error that no
+    interrupt caused stays an error."""
+    import pypack.cli as cli_module
+
+    def interrupted_import(args):
+        try:
+            raise KeyboardInterrupt
+        finally:
+            del _never_bound  # noqa: F821 - as scipy.ndimage's __init__ does
+
+    study = write_study(tmp_path, packs=1, height=0.03, settle=0.05)
+    monkeypatch.setattr(cli_module, "_cmd_study", interrupted_import)
+    code = cli_module.main(["study", str(study), "-o", str(tmp_path / "s.nc")])
+    err = capsys.readouterr().err
+    assert code == 130 and len(lines_of(err)) == 1, err
+    assert lines_of(err)[0].startswith("pypack: interrupted") and "NameError" not in err
+
+    def plain_bug(args):
+        raise NameError("a bug")
+
+    monkeypatch.setattr(cli_module, "_cmd_study", plain_bug)
+    with pytest.raises(NameError, match="a bug"):
+        cli_module.main(["study", str(study), "-o", str(tmp_path / "s.nc")])

@@ -22,7 +22,7 @@ import pytest
 from scipy import stats
 
 import pypack
-from pypack.core import rng_state
+from pypack.native.rsa import rng_state
 from pypack.packing.layers import LayerPlacer
 
 #: Significance of every KS test: it fails when p <= P_MIN.

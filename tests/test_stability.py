@@ -1,4 +1,4 @@
-"""Stability on stiff and extreme cases, and clear errors for wrong input (issue 5).
+"""Stability on stiff and extreme cases, and clear errors for wrong input.
 
 Fast versions of the cases of workflows/stability/run.py. Each case must end either in a
 correct pack -- checked independently of the core by pypack.testing.checks.check_pack:

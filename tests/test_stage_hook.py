@@ -153,9 +153,18 @@ def test_the_time_in_the_hook_is_not_the_packs() -> None:
     pack = pypack.generate(scene, seed=1, on_stage=slow)
     elapsed = time.perf_counter() - t0
     stages = pack.info.n_layers
-    assert pack.info.wall_time_s <= elapsed - pause * stages + 0.05
-    assert np.all(pack.layers["wall_time"] < pause)
+    # the layers and the hook's calls are disjoint spans of the call
+    assert pack.info.wall_time_s <= elapsed - pause * stages
     assert float(np.sum(pack.layers["wall_time"])) <= pack.info.wall_time_s
+
+
+def test_the_stage_times_nest() -> None:
+    """The compiled call lies within the settling stage, which lies within the layer;
+    every stage builds the neighbour list at least once."""
+    _, states = collect(small_scene(2, **{"dynamics.settle_time": 0.2}), seed=1)
+    for s in states:
+        assert 0.0 < s.core_wall_time <= s.settle_wall_time <= s.wall_time
+        assert s.rebuilds >= 1
 
 
 class Refused(Exception):

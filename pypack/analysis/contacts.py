@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core import neighbour_pairs
+from ..native.neighbours import neighbour_pairs
 from ._common import (
     CONTACT_TOLERANCE,
     as_arrays,
@@ -107,7 +107,7 @@ def touching_pairs(positions: Any, radii: Any, tolerance: float = 0.0,
     """Particle pairs in contact: gap ``|x_j - x_i| - (r_i + r_j) <= tolerance min(r_i, r_j)``.
 
     Candidates come from the compiled core's linked-cell grid
-    (:func:`pypack.core.neighbour_pairs`, O(N)), with a skin just wide enough for the
+    (:func:`pypack.neighbour_pairs`, O(N)), with a skin just wide enough for the
     tolerance; the gap test is then exact. With the default ``tolerance = 0`` a pair
     touches when it overlaps or just meets. Along a periodic axis (``period``) the
     distance is that of the minimum image, so pairs touch across the seam.

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..core import neighbour_pairs
 from ..errors import ParameterError
+from ..native.neighbours import neighbour_pairs
 from ._common import minimum_image, wrap
 from .contacts import touching_pairs
 

@@ -6,7 +6,7 @@ lattice of particles about half a diameter apart (:func:`lattice_gas`) falls und
 times the scene's gravity with strong contact damping, then comes to rest under the
 scene's gravity with extra drag (:func:`settle_bed`). :func:`build_bed` does both for the
 scene of example 5.3 (3D, spheres r = 0.02 m) or 5.1 (2D, discs r = 0.01 m) of the paper,
-read by :func:`pypack.paper.example_scene`: on the examples' 1 m floor, 8 000 spheres
+read by :func:`pypack.scene.paper.example_scene`: on the examples' 1 m floor, 8 000 spheres
 (about 0.45 m deep, 4.6 to 5.2 contacts per sphere, a few surface spheres still rolling)
 or 1 320 discs. The same seed, thread count and build give the same bed.
 """
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import psutil
 
-from ..core import simulate
+from ..native.settle import simulate
 from ..scene.container import Scene
 from ..scene.paper import example_scene
 from ..scene.physics import scene_collision_time, time_step
@@ -113,7 +113,7 @@ def bed_scene(dim: int, lateral: float | None = None) -> Scene:
     Returns
     -------
     Scene
-        :func:`pypack.paper.example_scene` of the example, with the floor resized.
+        :func:`pypack.scene.paper.example_scene` of the example, with the floor resized.
     """
     if dim not in (2, 3):
         raise ValueError(f"dim must be 2 or 3, got {dim!r}")

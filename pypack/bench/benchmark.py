@@ -1,7 +1,7 @@
 """Throughput of the compiled core: particle-steps per second on settled dense beds.
 
-``pypack bench`` (and ``python -m pypack.bench``) builds, in memory and without RSA
-(:func:`pypack.drivers.beds.build_bed`),
+``pypack bench`` (and ``python -m pypack.bench.benchmark``) builds, in memory and without RSA
+(:func:`pypack.bench.beds.build_bed`),
 
 - the 3D bed of the paper's example 5.3: about 8 000 spheres, r = 0.02 m, in a
   1 m x 1 m box, about 0.45 m deep;
@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import platform
 import statistics
 import sys
 import time
@@ -37,73 +36,20 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-import psutil
-
 from ..analysis.contacts import contacts_per_particle
-from ..core import simulate
+from ..native.settle import simulate
 from ..scene.container import Scene
-from .beds import AREAL_COUNT_3D, Bed, available_cores, build_bed
+from .beds import AREAL_COUNT_3D, Bed, build_bed
+from .machine import format_machine, machine_info
+
+__all__ = ["format_machine", "format_table", "machine_info", "main", "run_bench",
+           "scaling_sizes", "time_run"]
 
 #: Near-field term of the cost table: a weak attraction alpha1 / d^2 (about 1e-3 of the
 #: weight at contact) with a cut-off of 2.5 radii.
 NEARFIELD_ALPHA1 = 1.0e-7
 NEARFIELD_BETA1 = 2.0
 NEARFIELD_CUTOFF_RADII = 2.5
-
-
-def _cpu_model() -> str:
-    """The CPU's model name: psutil does not give it, so the first ``model name`` of
-    ``/proc/cpuinfo`` on Linux, else :func:`platform.processor`."""
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                key, _, value = line.partition(":")
-                if key.strip() == "model name":
-                    return value.strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
-
-
-def machine_info() -> dict[str, Any]:
-    """The machine the figures come from: CPU model, cores, Python and platform.
-
-    Returns
-    -------
-    dict
-        ``cpu`` (model name), ``logical_cpus``, ``physical_cores`` (None where unknown),
-        ``usable_cpus`` (this process's affinity), ``mhz`` (current clock, None where
-        unknown), ``platform``, ``python``, ``numpy``, ``load_average`` (1 minute; other
-        work on the machine makes the figures noisy; None where unknown).
-    """
-    try:
-        freq = psutil.cpu_freq()
-    except (NotImplementedError, OSError):
-        freq = None
-    try:
-        load: float | None = psutil.getloadavg()[0]
-    except (AttributeError, OSError):
-        load = None
-    return {
-        "cpu": _cpu_model(), "logical_cpus": psutil.cpu_count(),
-        "physical_cores": psutil.cpu_count(logical=False), "usable_cpus": available_cores(),
-        "mhz": freq.current if freq is not None and freq.current else None,
-        "platform": platform.platform(), "python": platform.python_version(),
-        "numpy": np.__version__, "load_average": load,
-    }
-
-
-def format_machine(info: dict[str, Any] | None = None) -> str:
-    """One line naming the machine (see :func:`machine_info`)."""
-    m = machine_info() if info is None else info
-    cores = f"{m['physical_cores']} physical cores, " if m["physical_cores"] else ""
-    mhz = f" at {m['mhz']:.0f} MHz" if m["mhz"] else ""
-    load = f"; load average {m['load_average']:.2f}" if m.get("load_average") is not None \
-        else ""
-    return (f"{m['cpu']}{mhz}; {cores}{m['logical_cpus']} logical CPUs "
-            f"({m['usable_cpus']} usable); {m['platform']}; Python {m['python']}, "
-            f"NumPy {m['numpy']}{load}")
 
 
 def time_run(bed: Bed, scene: Scene, steps: int, threads: int = 1) -> dict[str, Any]:
@@ -331,7 +277,7 @@ def format_table(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | None 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``python -m pypack.bench [--quick] [--repeats N]``."""
+    """Command line: ``python -m pypack.bench.benchmark [--quick] [--repeats N]``."""
     parser = argparse.ArgumentParser(
         prog="pypack bench", description="Throughput of the compiled core, particle-steps/s.")
     parser.add_argument("--quick", action="store_true",

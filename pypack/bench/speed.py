@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from ..core import simulate
+from ..native.settle import simulate
 from ..packing.estimate import CONFIRM_SECONDS, FLOOR_SPEED, Estimate
 from ..packing.speed_cache import cached_speed, store_speed
 from ..scene.physics import time_step

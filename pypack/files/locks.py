@@ -11,7 +11,7 @@ host cannot be checked and is kept: the message says to remove the file if that 
 is no longer running.
 
 The lock guards against two pypack runs writing the same output; it does not make writes
-safe (every write is atomic anyway, see :func:`pypack.io.write_dataset`), it keeps one
+safe (every write is atomic anyway, see :func:`pypack.files.durable.write_dataset`), it keeps one
 run's result from silently replacing the other's.
 """
 

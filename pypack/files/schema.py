@@ -90,7 +90,7 @@ def pack_to_dataset(pack: Any) -> xr.Dataset:
                                   "long_name": "packing density below H_d (paper eq. 22)"})
     attrs = global_attributes("pypack particle pack")
     attrs["scene_toml"] = pack.scene.to_toml()
-    attrs["info_json"] = json.dumps(pack.info)
+    attrs["info_json"] = json.dumps(dict(pack.info))
     attrs["dimension"] = dim
     attrs.update(scene_attributes(pack.scene))
     return xr.Dataset(data, attrs=attrs)
@@ -120,7 +120,7 @@ def scene_attributes(scene: Scene) -> dict[str, Any]:
 
 def pack_fields(ds: xr.Dataset) -> dict[str, Any]:
     """The fields of the pack stored in ``ds``, as keyword arguments of
-    :class:`pypack.results.Pack`."""
+    :class:`pypack.Pack`."""
     scene = Scene.from_toml_text(ds.attrs["scene_toml"])
     dim = scene.domain.dimension
     positions = np.stack([ds[AXES[a]].values for a in range(dim)], axis=1)

@@ -68,6 +68,7 @@ CONFIRM_SECONDS = 3600.0
 #: CONFIRM_SECONDS x this is within an hour however slow the machine, and is not measured.
 FLOOR_SPEED = 1.0e5
 
+
 @dataclass(frozen=True)
 class Estimate:
     """What a pack of a scene will cost: an upper estimate, from the scene alone.
@@ -161,7 +162,7 @@ def format_bytes(n: float) -> str:
 def radius_moment(p: Particles, k: int) -> float:
     """E[r^k] of the size law by number, m^k: r^k for one radius, the raw moment of the
     truncated Gaussian (the standard recursion of truncated-normal moments), and for the
-    other laws the moment of their number CDF (:class:`pypack.sizes.SizeLaw`)."""
+    other laws the moment of their number CDF (:class:`pypack.scene.sizes.SizeLaw`)."""
     if p.distribution == "congruent":
         return p.radius**k
     if p.distribution != "gaussian":

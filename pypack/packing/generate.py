@@ -16,8 +16,9 @@ import numpy as np
 from .._version import __version__
 from ..analysis.contacts import contacts_per_particle
 from ..analysis.density import max_height, packing_density, surface_height
-from ..core import rng_state, simulate
 from ..errors import ParameterError, PypackError, RunInterrupted, UnsettledPackWarning
+from ..native.rsa import rng_state
+from ..native.settle import simulate
 from ..scene.container import Scene
 from ..scene.physics import check_load, check_step, masses, time_step
 from .active_zone import stage_split
@@ -40,21 +41,29 @@ SETTLED_ENERGY = 0.02
 SETTLED_CONTACTS = 1.0
 
 
+def energy_scale(radii: np.ndarray, scene: Scene) -> float:
+    """N m g d, J: the energy of lifting every particle by one diameter, with m the mean
+    mass and d the mean diameter; the scale of the settled test (0 for no particle)."""
+    n = radii.size
+    if n == 0:
+        return 0.0
+    return float(np.mean(masses(radii, scene.particles.density))) * scene.forces.gravity \
+        * 2.0 * float(np.mean(radii)) * n
+
+
 def settling_state(positions: np.ndarray, radii: np.ndarray, energy: float,
                    scene: Scene) -> tuple[float, float]:
     """(KE / (N m g d), contacts per particle) at the end of a run; contacts include walls."""
-    n = radii.size
-    if n == 0:
+    if radii.size == 0:
         return 0.0, 0.0
-    scale = float(np.mean(masses(radii, scene.particles.density))) * scene.forces.gravity \
-        * 2.0 * float(np.mean(radii)) * n
+    scale = energy_scale(radii, scene)
     ratio = energy / scale if scale > 0.0 else 0.0
     return ratio, contacts_per_particle(positions, radii, scene.domain)
 
 
 def _settle_stage(positions: np.ndarray, velocities: np.ndarray, spins: np.ndarray | None,
                   radii: np.ndarray, top: float, scene: Scene, threads: int,
-                  duration: float) -> dict[str, Any]:
+                  duration: float, dt: float) -> dict[str, Any]:
     """One settling stage of the bed, in place, over the active zone (docs/model.md §3);
     particles outside the moving part of the zone are left at rest. Returns the stage's
     info."""
@@ -66,7 +75,7 @@ def _settle_stage(positions: np.ndarray, velocities: np.ndarray, spins: np.ndarr
         index, held = split
     out = simulate(positions[index], velocities[index], radii[index], scene,
                    duration, spins=None if spins is None else spins[index],
-                   threads=threads, held=held)
+                   threads=threads, held=held, dt=dt)
     if split is not None:
         velocities[:] = 0.0
         if spins is not None:
@@ -226,17 +235,21 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
             layer = np.concatenate([layer, np.full(new_r.size, k, dtype=np.int64)])
             if spins is not None:
                 spins = np.concatenate([spins, np.zeros((new_r.size,) + spins.shape[1:])])
+            t_settle = time.perf_counter()
             info = _settle_stage(positions, velocities, spins, radii, top, scene, threads,
-                                 scene.dynamics.settle_time)
+                                 scene.dynamics.settle_time, dt)
+            settle_wall = time.perf_counter() - t_settle
             duration = scene.dynamics.settle_time
             height = bed_height(positions, radii, scene)
             if height >= hd and extra > 0.0:
                 # The layer that completes the bed settles for final_settle_time in all
                 # (docs/model.md §3); a bed that sinks below H_d meanwhile goes on.
+                t_settle = time.perf_counter()
                 more = _settle_stage(positions, velocities, spins, radii, top, scene,
-                                     threads, extra)
-                info = {**more, "steps": info["steps"] + more["steps"],
-                        "particle_steps": info["particle_steps"] + more["particle_steps"],
+                                     threads, extra, dt)
+                settle_wall += time.perf_counter() - t_settle
+                info = {**more, **{key: info[key] + more[key] for key in
+                                   ("steps", "particle_steps", "wall_time_s", "rebuilds")},
                         "max_overlap": max(info["max_overlap"], more["max_overlap"])}
                 duration += extra
                 height = bed_height(positions, radii, scene)
@@ -257,7 +270,9 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
                     height=height, height_max=top, kinetic_energy=energy,
                     steps=int(info["steps"]), particle_steps=int(info["particle_steps"]),
                     max_overlap=float(info["max_overlap"]), duration=duration,
-                    wall_time=layer_wall, final=height >= hd,
+                    wall_time=layer_wall, settle_wall_time=settle_wall,
+                    core_wall_time=float(info["wall_time_s"]), rebuilds=int(info["rebuilds"]),
+                    final=height >= hd,
                     positions=read_only(positions), velocities=read_only(velocities),
                     spins=read_only(spins), radii=read_only(radii), layer=read_only(layer),
                     placed=read_only(new_x)))

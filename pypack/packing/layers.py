@@ -19,8 +19,8 @@ import math
 
 import numpy as np
 
-from ..core import layer_target, rsa_layer, rsa_place, saturation_message
 from ..errors import RSASaturationError
+from ..native.rsa import layer_target, rsa_layer, rsa_place, saturation_message
 from ..scene.container import Scene
 
 #: A layer has saturated, and the requested layers.density is beyond RSA's reach, when

@@ -1,11 +1,11 @@
 """Result types: the :class:`Pack` of Algorithm 1 with its :class:`PackInfo`, the
 :class:`StageState` that :func:`pypack.generate` hands its ``on_stage`` hook after every
-settling stage, and the :class:`State` of one settling stage. Plain data with their
+settling stage (the :class:`~pypack.native.state.State` of one settling stage is the
+compiled core's result, in :mod:`pypack.native.state`). Plain data with their
 netCDF round trip; no algorithm lives here."""
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import os
 from collections.abc import Iterator, Mapping
@@ -17,7 +17,6 @@ import xarray as xr
 
 from ..files import durable, schema
 from ..scene.container import Scene
-
 
 #: Keys of the pack info in the order a pack file stores them.
 _INFO_KEYS = ("n_particles", "n_layers", "height", "height_max", "wall_time_s", "steps",
@@ -205,6 +204,14 @@ class StageState:
         ``ke_stop`` ran fewer ``steps``).
     wall_time : float
         Wall-clock time of the layer (RSA and settling), s.
+    settle_wall_time : float
+        Wall-clock time of the settling stage, s: the :func:`pypack.simulate` calls and,
+        with an active zone, choosing and copying the zone.
+    core_wall_time : float
+        Wall-clock time inside the compiled core's time loop, s (``info["wall_time_s"]``
+        of the stage's :class:`State`).
+    rebuilds : int
+        Builds of the neighbour list during the stage.
     final : bool
         Whether the bed reached ``domain.height``: this is the last stage.
     positions : (N, dim) float64 array, m
@@ -231,6 +238,9 @@ class StageState:
     max_overlap: float
     duration: float
     wall_time: float
+    settle_wall_time: float
+    core_wall_time: float
+    rebuilds: int
     final: bool
     positions: np.ndarray
     velocities: np.ndarray
@@ -252,27 +262,6 @@ def read_only(a: np.ndarray | None) -> np.ndarray | None:
     view = a.view()
     view.flags.writeable = False
     return view
-
-
-@dataclass
-class State:
-    """State after a settling stage.
-
-    Attributes
-    ----------
-    positions : (N, dim) float64, m
-    velocities : (N, dim) float64, m/s
-    spins : (N,) float64 in 2D, (N, 3) in 3D, rad/s; None with rotations off
-    info : dict
-        ``steps`` done, ``wall_time_s``, ``max_overlap`` (largest delta / min(r_i, r_j)),
-        ``kinetic_energy`` (J) at ``kinetic_energy_steps``, ``rebuilds`` of the
-        neighbour list, ``particle_steps``, ``dt`` (s), ``threads``.
-    """
-
-    positions: np.ndarray
-    velocities: np.ndarray
-    spins: np.ndarray | None
-    info: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -313,14 +302,11 @@ class Pack:
 
     def to_dataset(self) -> xr.Dataset:
         """The pack as an xarray Dataset (schema in :mod:`pypack.files.schema`)."""
-        # The schema stores the info as JSON: hand it the plain dict.
-        stored = copy.copy(self)
-        stored.info = self.info.to_dict()       # type: ignore[assignment]
-        return schema.pack_to_dataset(stored)
+        return schema.pack_to_dataset(self)
 
     def to_netcdf(self, path: str | os.PathLike[str], checksum: bool = True) -> None:
         """Write the pack to a netCDF file, durably and atomically, with Fletcher-32
-        checksums unless ``checksum=False`` (:func:`pypack.io.write_dataset`).
+        checksums unless ``checksum=False`` (:func:`pypack.files.durable.write_dataset`).
 
         The write goes through a temporary file of this call alone, renamed into place:
         a reader of ``path`` sees the old file or the new one, processes writing the same
@@ -347,6 +333,6 @@ class Pack:
         ------
         ParameterError
             Naming the file if it is missing, not a netCDF file, not a pypack pack file
-            (e.g. a study ensemble) or damaged (:func:`pypack.io.open_pypack_dataset`).
+            (e.g. a study ensemble) or damaged (:func:`pypack.files.schema.open_pypack_dataset`).
         """
         return cls(**schema.read_pack_fields(path))

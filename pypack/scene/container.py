@@ -167,7 +167,7 @@ class Scene:
         return tomli_w.dumps(self.to_dict())
 
     def fast(self) -> Scene:
-        """The "fast" settings (:func:`pypack.fast.fast_scene`): the cheapest measured
+        """The "fast" settings (:func:`pypack.scene.fast.fast_scene`): the cheapest measured
         settings whose packs stay within their own scatter of the paper's settings."""
         from .fast import fast_scene
 

@@ -1,7 +1,7 @@
 """The validation machinery of scene sections: a field's allowed range, choices, type,
 units and one-line ``doc`` as dataclass metadata, and the base class that checks every
 field of a section against it (used by :mod:`pypack.scene`; read by
-:mod:`pypack.scene_reference`); the keys of each radius law of ``[particles]``, and
+:mod:`pypack.scene.reference`); the keys of each radius law of ``[particles]``, and
 :func:`apply_changes`, which sets dotted keys in a scene table across a change of law."""
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The reference of every scene key, generated from the field specifications of
 :mod:`pypack.scene` so that it cannot drift from the validation.
 
-``python -m pypack.scene_reference docs/scene.md`` writes it (``--check`` compares
+``python -m pypack.scene.reference docs/scene.md`` writes it (``--check`` compares
 instead of writing; without a path it prints the reference).
 """
 
@@ -21,7 +21,7 @@ from .fields import Section as _Section
 from .fields import range_text as _range_text
 from .sections import Particles
 
-COMMAND = "python -m pypack.scene_reference docs/scene.md"
+COMMAND = "python -m pypack.scene.reference docs/scene.md"
 
 INTRO = f"""\
 # Scene keys
@@ -115,7 +115,7 @@ def _table(cls: type[_Section]) -> list[str]:
 
 
 def _law_table() -> list[str]:
-    """Which ``[particles]`` keys each radius law takes (:data:`pypack.scene.LAW_KEYS`)."""
+    """Which ``[particles]`` keys each radius law takes (:data:`pypack.scene.fields.LAW_KEYS`)."""
     common = ", ".join(f"`particles.{k}`" for k in COMMON_PARTICLE_KEYS)
     lines = [f"Keys of each law (every law also takes {common}):", "",
              "| `particles.distribution` | its keys |", "|---|---|"]
@@ -146,7 +146,7 @@ def scene_reference() -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m pypack.scene_reference",
+        prog="python -m pypack.scene.reference",
         description="Write the scene key reference (markdown) generated from pypack/scene.py.")
     parser.add_argument("path", nargs="?", help="output file, e.g. docs/scene.md "
                                                 "(default: print it)")

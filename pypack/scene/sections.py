@@ -234,7 +234,7 @@ class Particles(Section):
 
     @property
     def law(self) -> Any:
-        """The radius law as a :class:`pypack.sizes.SizeLaw` (draws radii, its CDF)."""
+        """The radius law as a :class:`pypack.scene.sizes.SizeLaw` (draws radii, its CDF)."""
         return size_law(self)
 
     @property

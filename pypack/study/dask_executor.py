@@ -1,5 +1,5 @@
 """The Dask executor of study tasks: the same tasks as the local executors
-(:mod:`pypack.executors`), run on a Dask distributed cluster whose workers return each
+(:mod:`pypack.study.executors`), run on a Dask distributed cluster whose workers return each
 pack to this client, which writes it. A worker that dies is the scheduler's to retry; a
 scheduler that goes away ends the run with :class:`SchedulerLost` at once.
 """

@@ -38,7 +38,7 @@ def combine(study: Study, tasks: list[Task], *,
             should_stop: Callable[[], bool] | None = None) -> xr.Dataset:
     """Combine the part files of every task into the ensemble Dataset.
 
-    Every part is verified first (:func:`pypack.parts.read_part`), so a damaged one is
+    Every part is verified first (:func:`pypack.study.parts.read_part`), so a damaged one is
     never used, and the scene it records must be its cell's scene. ``should_stop`` is
     asked between two parts; when it returns True the combine ends with
     :class:`~pypack.errors.RunInterrupted` (no netCDF call is ever interrupted)."""

@@ -1,5 +1,5 @@
 """Executors of study tasks: in this process or a pool of local worker processes (a Dask
-cluster: :mod:`pypack.dask_executor`, on the same tasks, outcomes and stop request).
+cluster: :mod:`pypack.study.dask_executor`, on the same tasks, outcomes and stop request).
 
 Every executor runs :func:`make_pack` for each task and hands the finished pack's dataset
 to the caller's ``deliver`` (which writes the part file): workers never write files and

@@ -1,7 +1,7 @@
 """Part files of a study: one durable netCDF file per finished pack, which knows what it
 is, and the lock that keeps a second study out of the same output.
 
-A part is the pack's dataset (:func:`pypack.io.pack_to_dataset`) plus
+A part is the pack's dataset (:func:`pypack.files.schema.pack_to_dataset`) plus
 
 - ``part_fingerprint``: JSON of the task that made it: the cell's full scene TOML, the
   master seed and the pack's spawn key, and the pypack version. A part whose fingerprint
@@ -16,7 +16,7 @@ A part that cannot be opened, lacks a checksum or a fingerprint, or does not mat
 digest is *damaged*; it is named, run again and never combined.
 
 The lock that keeps a second study out of the same output is :class:`StudyLock` (a
-:class:`pypack.locks.OutputLock`).
+:class:`pypack.files.locks.OutputLock`).
 """
 
 from __future__ import annotations
@@ -98,7 +98,7 @@ def _digest(nc: netCDF4.Dataset) -> str:
 def write_part(ds: xr.Dataset, path: str | os.PathLike[str], print_: dict[str, Any]) -> None:
     """Write the pack dataset ``ds`` as the part file ``path`` with fingerprint ``print_``,
     checksums and digest, through a temporary file of its own (``.NAME.PID.RANDOM.new``,
-    see :func:`pypack.io.write_dataset`), fsynced and renamed into place: a part is there
+    see :func:`pypack.files.durable.write_dataset`), fsynced and renamed into place: a part is there
     whole or not at all. An OutputError names the file and the cause."""
     ds = ds.copy()
     ds.attrs["part_fingerprint"] = json.dumps(print_, sort_keys=True)
@@ -161,7 +161,7 @@ def read_part(path: str | os.PathLike[str], expected: dict[str, Any]) -> xr.Data
 
 
 class StudyLock(OutputLock):
-    """``OUT.lock``, held while a study writes to ``OUT``: :class:`pypack.locks.OutputLock`
+    """``OUT.lock``, held while a study writes to ``OUT``: :class:`pypack.files.locks.OutputLock`
     with the command ``pypack study``. A second study (or ``pypack pack -o OUT``) is
     refused; a lock left by a process that died on this host is taken over, with a
     message to ``log``."""

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import tomllib
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -36,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError
+from ..formats import load_toml, read_toml
 from ..scene.container import Scene
 from ..scene.fast import fast_scene
 from ..scene.fields import apply_changes
@@ -60,9 +60,11 @@ class Study:
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Study:
+        """Read a study TOML (docs/studies.md); a ParameterError names the file and, for a
+        syntax error, its line and column (:func:`pypack.formats.read_toml`)."""
         path = Path(path)
-        text = path.read_text()
-        return cls.from_dict(tomllib.loads(text), path.parent, text, source=str(path))
+        data, text = read_toml(path, "a study TOML file")
+        return cls.from_dict(data, path.parent, text, source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], root: str | os.PathLike[str] = ".",
@@ -120,8 +122,7 @@ class Study:
         path = self.root / base
         if not path.is_file():
             raise ParameterError(f"base scene {str(path)!r} does not exist")
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
+        return load_toml(path, "a base scene TOML file")
 
     def cells(self) -> list[Cell]:
         """Every cell of the sweep product, with its validated scene (built once per

@@ -154,7 +154,7 @@ def write_report(ds: xr.Dataset | str | os.PathLike[str], outdir: str | os.PathL
     Parameters
     ----------
     ds : a study Dataset, or the path of a study netCDF file (read with
-        :func:`pypack.io.open_pypack_dataset`, which refuses a pack file or a file
+        :func:`pypack.files.schema.open_pypack_dataset`, which refuses a pack file or a file
         pypack did not write)
     outdir : the report folder, created if missing
 

@@ -25,9 +25,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.special import gamma
 
-from ..core import simulate
 from ..errors import ParameterError, UnstableStepError
-from ..packing.records import State
+from ..native.settle import simulate
+from ..native.state import State
 from ..scene.container import Scene
 from ..scene.physics import collision_time, effective_modulus, masses, time_step
 
@@ -218,7 +218,7 @@ def effective(scene: Scene, *, radius: float | None = None,
 def hertz_time(scene: Scene, speed: float, *, radius: float | None = None,
                wall: bool = False, exact: bool = False) -> float:
     """Undamped Hertz contact time of a head-on collision at ``speed`` (m/s), s: eq. 23 of
-    the paper (:func:`pypack.physics.collision_time`, constant 2.87), or with
+    the paper (:func:`pypack.scene.physics.collision_time`, constant 2.87), or with
     ``exact=True`` :data:`HERTZ_CONSTANT`. m*, r*, E* as in :func:`effective`."""
     mstar, rstar, estar = effective(scene, radius=radius, wall=wall)
     if exact:

@@ -6,50 +6,25 @@
 !> curved wall of a cylinder (elastic, damped, friction and its moment) against hand
 !> values, with no force from the box planes; no side wall along a periodic axis.
 program test_contact
-  use pypack_kinds, only: dp, pi
-  use pypack_params, only: settle_params, thread_forces
-  use pypack_contact, only: effective_modulus
-  use pypack_cells, only: cell_grid, neighbour_list, grid_build, neighbour_list_build
-  use pypack_integrate_3d, only: compute_forces, pair_coefficients
-  use pypack_integrate_2d, only: compute_forces_2d => compute_forces, &
-                                 pair_coefficients_2d => pair_coefficients
+  use pypack_kinds, only: dp
+  use pypack_params, only: settle_params
+  use forces_helper, only: scene_params, forces_3d, forces_2d, expect, failures
   implicit none (type, external)
   type(settle_params) :: p
-  type(thread_forces) :: work
-  type(cell_grid) :: grid
-  type(neighbour_list) :: nl
-  real(dp) :: x(3, 2), v(3, 2), w(3, 2), r(2), mass(2), f(3, 2), tq(3, 2), ovl
-  real(dp), allocatable :: pair_k(:), pair_d(:)
-  real(dp) :: xw(3, 1), vw(3, 1), ww(3, 1), rw(1), mw(1), fw(3, 1), tw(3, 1)
-  integer :: failures, status
+  real(dp) :: x(3, 2), v(3, 2), w(3, 2), r(2), f(3, 2), tq(3, 2), ovl
+  real(dp) :: xw(3, 1), vw(3, 1), ww(3, 1), rw(1), fw(3, 1), tw(3, 1)
 
-  failures = 0
-  p%box = [1.0_dp, 1.0_dp, 0.0_dp]
-  p%density = 1000.0_dp
-  p%estar = effective_modulus(1.0e8_dp, 0.25_dp, 1.0e8_dp, 0.25_dp)
-  p%estar_wall = p%estar
-  p%damping = 0.1_dp
-  p%friction = 0.2_dp
-  p%wall_friction = 0.2_dp
-  p%gravity = 0.0_dp
-  p%skin = 0.001_dp
-  p%rotations = .true.
-  p%use_friction = .true.
+  p = scene_params()                    ! the tests' material, 1 m x 1 m box, no gravity
   call expect('E* = E / (2 (1 - nu^2))', p%estar, 5.333333333333333e7_dp, 1.0e-14_dp)
 
   ! Pair: overlap 1e-4 m along x, approaching at 0.5 m/s.
   r = 0.01_dp
-  mass = p%density * 4.0_dp / 3.0_dp * pi * r**3
   x(:, 1) = [0.5_dp, 0.5_dp, 0.5_dp]
   x(:, 2) = x(:, 1) + [0.02_dp - 1.0e-4_dp, 0.0_dp, 0.0_dp]
   v(:, 1) = [0.25_dp, 0.0_dp, 0.0_dp]
   v(:, 2) = [-0.25_dp, 0.0_dp, 0.0_dp]
   w = 0.0_dp
-  call grid_build(grid, x, 0.021_dp, status)
-  call neighbour_list_build(nl, grid, x, r, 0.0_dp, p%skin)
-  call pair_coefficients(p, 2, r, mass, nl, pair_k, pair_d)
-  call compute_forces(p, 2, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, [1, 2], f, tq, &
-                      ovl, work)
+  call forces_3d(p, x, v, w, r, f, tq, ovl)
   ! hand: (4/3) E* sqrt(0.005) (1e-4)^1.5 = 5.02831 N; d* = 2.51372 N s/m; F = 5.02831 + 0.5 d*
   call expect('pair normal force on i', f(1, 1), -6.285172760810359_dp, 1.0e-12_dp)
   call expect('pair force on j (third law)', f(1, 2), 6.285172760810359_dp, 1.0e-12_dp)
@@ -61,8 +36,7 @@ program test_contact
   ! moments r (n x F_t) = 0.01 * 1.00566 N m about +z on both spheres.
   v = 0.0_dp
   v(2, 2) = 0.1_dp
-  call compute_forces(p, 2, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, [1, 2], f, tq, &
-                      ovl, work)
+  call forces_3d(p, x, v, w, r, f, tq, ovl)
   call expect('pair friction on i', f(2, 1), 0.2_dp * 5.028314888437672_dp, 1.0e-12_dp)
   call expect('pair friction on j', f(2, 2), -0.2_dp * 5.028314888437672_dp, 1.0e-12_dp)
   call expect('pair friction moment on i', tq(3, 1), 0.01_dp * 0.2_dp * 5.028314888437672_dp, &
@@ -72,22 +46,16 @@ program test_contact
   ! Spin w_z = 10 rad/s on i moves its contact point at w r = 0.1 m/s along +y, with j:
   ! no sliding, no friction (contact-point velocities, paper eq. 14 corrected).
   w(3, 1) = 10.0_dp
-  call compute_forces(p, 2, 2, x, v, w, r, mass, 1.0_dp / r, nl, pair_k, pair_d, [1, 2], f, tq, &
-                      ovl, work)
+  call forces_3d(p, x, v, w, r, f, tq, ovl)
   call expect('rolling contact: no friction', abs(f(2, 1)), 0.0_dp, 0.0_dp)
   w = 0.0_dp
 
   ! Wall: a particle 2e-5 m into the floor, falling at 0.3 m/s and sliding at 1 m/s.
   rw = 0.01_dp
-  mw = mass(1)
   xw(:, 1) = [0.5_dp, 0.5_dp, 0.01_dp - 2.0e-5_dp]
   vw(:, 1) = [1.0_dp, 0.0_dp, -0.3_dp]
   ww = 0.0_dp
-  call grid_build(grid, xw, 0.021_dp, status)
-  call neighbour_list_build(nl, grid, xw, rw, 0.0_dp, p%skin)
-  call pair_coefficients(p, 1, rw, mw, nl, pair_k, pair_d)
-  call compute_forces(p, 1, 1, xw, vw, ww, rw, mw, 1.0_dp / rw, nl, pair_k, pair_d, [1], fw, tw, &
-                      ovl, work)
+  call forces_3d(p, xw, vw, ww, rw, fw, tw, ovl)
   ! hand: (4/3) E* sqrt(0.01) (2e-5)^1.5 = 0.636037 N; d* = 2.82713 N s/m; F = 0.636037 + 0.3 d*
   call expect('wall normal force', fw(3, 1), 1.4841768594311155_dp, 1.0e-12_dp)
   call expect('wall friction -mu F_n', fw(1, 1), -0.2_dp * 1.4841768594311155_dp, 1.0e-12_dp)
@@ -108,77 +76,6 @@ program test_contact
 
 contains
 
-  !> Parameters of the periodic and cylinder checks: the material above, no gravity.
-  function base_params() result(q)
-    type(settle_params) :: q
-    q%box = [1.0_dp, 1.0_dp, 0.0_dp]
-    q%density = 1000.0_dp
-    q%estar = effective_modulus(1.0e8_dp, 0.25_dp, 1.0e8_dp, 0.25_dp)
-    q%estar_wall = q%estar
-    q%damping = 0.1_dp
-    q%friction = 0.2_dp
-    q%wall_friction = 0.2_dp
-    q%skin = 0.001_dp
-    q%rotations = .true.
-    q%use_friction = .true.
-  end function base_params
-
-  !> Forces and moments of a 3D scene: list built with the scene's periods, as settle does.
-  subroutine forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
-    type(settle_params), intent(in) :: q
-    real(dp), intent(in) :: xs(:, :), vs(:, :), ws(:, :), rs(:)
-    real(dp), intent(out) :: fs(:, :), ts(:, :), overlap
-    type(cell_grid) :: g
-    type(neighbour_list) :: l
-    type(thread_forces) :: wk
-    real(dp), allocatable :: pk(:), pd(:)
-    real(dp) :: ms(size(rs))
-    integer :: n, stat, k
-    n = size(rs)
-    ms = q%density * 4.0_dp / 3.0_dp * pi * rs**3
-    call grid_build(g, xs, 2.0_dp * maxval(rs) + q%skin, stat, q%period)
-    if (stat /= 0) then
-      failures = failures + 1
-      print '(a)', 'forces_3d: grid_build refused the scene'
-      fs = 0.0_dp
-      ts = 0.0_dp
-      overlap = 0.0_dp
-      return
-    end if
-    call neighbour_list_build(l, g, xs, rs, 0.0_dp, q%skin)
-    call pair_coefficients(q, n, rs, ms, l, pk, pd)
-    call compute_forces(q, n, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pk, pd, [(k, k = 1, n)], fs, &
-                        ts, overlap, wk)
-  end subroutine forces_3d
-
-  !> The same for a 2D scene (one spin component).
-  subroutine forces_2d(q, xs, vs, ws, rs, fs, ts, overlap)
-    type(settle_params), intent(in) :: q
-    real(dp), intent(in) :: xs(:, :), vs(:, :), ws(:, :), rs(:)
-    real(dp), intent(out) :: fs(:, :), ts(:, :), overlap
-    type(cell_grid) :: g
-    type(neighbour_list) :: l
-    type(thread_forces) :: wk
-    real(dp), allocatable :: pk(:), pd(:)
-    real(dp) :: ms(size(rs))
-    integer :: n, stat, k
-    n = size(rs)
-    ms = q%density * 4.0_dp / 3.0_dp * pi * rs**3
-    call grid_build(g, xs, 2.0_dp * maxval(rs) + q%skin, stat, q%period)
-    if (stat /= 0) then
-      failures = failures + 1
-      print '(a)', 'forces_2d: grid_build refused the scene'
-      fs = 0.0_dp
-      ts = 0.0_dp
-      overlap = 0.0_dp
-      return
-    end if
-    call neighbour_list_build(l, g, xs, rs, 0.0_dp, q%skin)
-    call pair_coefficients_2d(q, n, rs, ms, l, pk, pd)
-    call compute_forces_2d(q, n, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pk, pd, [(k, k = 1, n)], &
-                           fs, ts, overlap, wk)
-  end subroutine forces_2d
-
   !> Two spheres (r = 0.01 m) across the seam of a periodic x (L = 0.1 m): x = 0.005 and
   !> x = L - 0.013, so the minimum image is 0.018 m, delta = 0.002 m. At rest the force is
   !> (4/3) E* sqrt(0.005) 0.002^1.5 = 449.746156112836 N (mpmath), pushing sphere 1 along
@@ -190,10 +87,7 @@ contains
                 overlap, shift
     integer :: k
     real(dp), parameter :: fhertz = 449.746156112836171662_dp
-    q = base_params()
-    q%box = [0.1_dp, 1.0_dp, 0.0_dp]
-    q%period = [0.1_dp, 0.0_dp, 0.0_dp]
-    q%periodic = .true.
+    q = scene_params(box=[0.1_dp, 1.0_dp, 0.0_dp], period=[0.1_dp, 0.0_dp, 0.0_dp])
     rs = 0.01_dp
     xs(:, 1) = [0.005_dp, 0.5_dp, 0.5_dp]
     xs(:, 2) = [0.1_dp - 0.013_dp, 0.5_dp, 0.5_dp]
@@ -235,10 +129,7 @@ contains
     type(settle_params) :: q
     real(dp) :: xs(3, 2), vs(3, 2), ws(3, 2), rs(2), fs(3, 2), ts(3, 2), overlap
     real(dp), parameter :: fhertz = 449.746156112836171662_dp
-    q = base_params()
-    q%box = [0.1_dp, 0.12_dp, 0.0_dp]
-    q%period = [0.1_dp, 0.12_dp, 0.0_dp]
-    q%periodic = .true.
+    q = scene_params(box=[0.1_dp, 0.12_dp, 0.0_dp], period=[0.1_dp, 0.12_dp, 0.0_dp])
     rs = 0.01_dp
     xs(:, 1) = [0.005_dp, 0.006_dp, 0.3_dp]
     xs(:, 2) = [0.1_dp + 0.005_dp - 0.0108_dp, 0.12_dp + 0.006_dp - 0.0144_dp, 0.3_dp]
@@ -257,10 +148,7 @@ contains
     type(settle_params) :: q
     real(dp) :: xs(2, 2), vs(2, 2), ws(1, 2), rs(2), fs(2, 2), ts(1, 2), overlap
     real(dp), parameter :: fhertz = 449.746156112836171662_dp
-    q = base_params()
-    q%box = [0.1_dp, 0.0_dp, 0.0_dp]
-    q%period = [0.1_dp, 0.0_dp, 0.0_dp]
-    q%periodic = .true.
+    q = scene_params(box=[0.1_dp, 0.0_dp, 0.0_dp], period=[0.1_dp, 0.0_dp, 0.0_dp])
     rs = 0.01_dp
     xs(:, 1) = [0.1_dp - 0.013_dp, 0.5_dp]
     xs(:, 2) = [0.005_dp, 0.5_dp]
@@ -283,10 +171,7 @@ contains
     real(dp) :: xs(3, 4), vs(3, 4), ws(3, 4), rs(4), fs(3, 4), ts(3, 4), overlap
     real(dp), parameter :: f1 = 0.636037113599940180_dp, f2 = 2.51415744421883564_dp, &
                            ffloor = 0.224873078056418086_dp, d1 = 2.82713248610391716_dp
-    q = base_params()
-    q%box = [0.06_dp, 0.06_dp, 0.0_dp]
-    q%cylinder_radius = 0.1_dp
-    q%cylinder = .true.
+    q = scene_params(box=[0.06_dp, 0.06_dp, 0.0_dp], cylinder_radius=0.1_dp)
     rs = 0.01_dp
     xs(:, 1) = [-0.6_dp * 0.09002_dp, 0.8_dp * 0.09002_dp, 0.5_dp]
     xs(:, 2) = [0.28_dp * 0.09005_dp, 0.96_dp * 0.09005_dp, 0.01_dp - 1.0e-5_dp]
@@ -333,9 +218,7 @@ contains
     real(dp) :: xs(3, 3), vs(3, 3), ws(3, 3), rs(3), fs(3, 3), ts(3, 3), overlap
     real(dp) :: x2(2, 2), v2(2, 2), w2(1, 2), r2(2), f2(2, 2), t2(1, 2)
     real(dp), parameter :: fwall = 3304.94578876366240869_dp, ffloor = 0.224873078056418086_dp
-    q = base_params()
-    q%period = [1.0_dp, 0.0_dp, 0.0_dp]
-    q%periodic = .true.
+    q = scene_params(period=[1.0_dp, 0.0_dp, 0.0_dp])
     rs = 0.01_dp
     xs(:, 1) = [0.004_dp, 0.5_dp, 0.5_dp]
     xs(:, 2) = [1.0_dp - 0.004_dp, 0.3_dp, 0.5_dp]
@@ -349,16 +232,14 @@ contains
     call expect('periodic x: floor normal force', fs(3, 3), ffloor, 1.0e-9_dp)
     call expect('periodic x: floor friction only, along +x', fs(1, 3), 0.2_dp * ffloor, 1.0e-9_dp)
     call expect('periodic x: nothing along y', maxval(abs(fs(2, :))), 0.0_dp, 0.0_dp)
-    q%period = 0.0_dp
-    q%periodic = .false.
+    q = scene_params()
     vs = 0.0_dp
     call forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
     call expect('open x: wall x = 0 pushes', fs(1, 1), fwall, 1.0e-9_dp)
     call expect('open x: wall x = L pushes', fs(1, 2), -fwall, 1.0e-9_dp)
 
     ! y periodic only (x walls stay): a sphere at y = 0.003 feels nothing.
-    q%period = [0.0_dp, 1.0_dp, 0.0_dp]
-    q%periodic = .true.
+    q = scene_params(period=[0.0_dp, 1.0_dp, 0.0_dp])
     xs(:, 1) = [0.5_dp, 0.003_dp, 0.5_dp]
     xs(:, 2) = [0.5_dp, 0.999_dp, 0.3_dp]
     xs(:, 3) = [0.004_dp, 0.5_dp, 0.5_dp]
@@ -368,8 +249,7 @@ contains
     call expect('periodic y: open x wall still pushes', fs(1, 3), fwall, 1.0e-9_dp)
 
     ! 2D, x periodic: a disc at x = 0.004 feels nothing.
-    q%box = [1.0_dp, 0.0_dp, 0.0_dp]
-    q%period = [1.0_dp, 0.0_dp, 0.0_dp]
+    q = scene_params(box=[1.0_dp, 0.0_dp, 0.0_dp], period=[1.0_dp, 0.0_dp, 0.0_dp])
     r2 = 0.01_dp
     x2(:, 1) = [0.004_dp, 0.5_dp]
     x2(:, 2) = [0.999_dp, 0.2_dp]
@@ -378,13 +258,4 @@ contains
     call forces_2d(q, x2, v2, w2, r2, f2, t2, overlap)
     call expect('2D periodic x: no wall force', maxval(abs(f2)), 0.0_dp, 0.0_dp)
   end subroutine check_periodic_walls
-
-  subroutine expect(what, got, want, rtol)
-    character(*), intent(in) :: what
-    real(dp), intent(in) :: got, want, rtol
-    if (abs(got - want) > rtol * abs(want)) then
-      failures = failures + 1
-      print '(a, a, es24.16, a, es24.16)', what, ': got ', got, ' want ', want
-    end if
-  end subroutine expect
 end program test_contact

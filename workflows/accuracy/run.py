@@ -1,6 +1,6 @@
 """Error against run time (work-precision) of pypack, at the collision and the pack level.
 
-One command (issue 5, part 1)::
+One command::
 
     python workflows/accuracy/run.py [--quick] [--packs N] [--ref-packs N] [--out DIR]
 
@@ -31,6 +31,7 @@ from scipy import stats
 
 import pypack
 from pypack import analysis
+from pypack.bench.tables import write_csv
 from pypack.scene.physics import scene_collision_time
 from pypack.testing.collision import head_on, hertz_time, reference
 
@@ -69,14 +70,6 @@ def collision_cases(quick: bool) -> list[tuple[str, float, float, float, float, 
     return cases
 
 
-def write_csv(path: Path, rows: list[dict[str, Any]], fields: list[str]) -> None:
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
-
-
 def run_collisions(quick: bool, out: Path) -> None:
     ratios = ([1 / 5, 1 / 10, 1 / 20, 1 / 50, 1 / 100, 1 / 300] if quick else
               [1 / 5, 1 / 7, 1 / 10, 1 / 14, 1 / 20, 1 / 30, 1 / 50, 1 / 70, 1 / 100,
@@ -111,7 +104,7 @@ def run_collisions(quick: bool, out: Path) -> None:
                 per.setdefault((kind, xi, integ), []).append([
                     last["tc_err_rms"], last["e_err_rms"],
                     last["steps_per_collision"] * last["core_s_per_step"]])
-    write_csv(out / "collision_errors.csv", rows, list(rows[0]))
+    write_csv(out / "collision_errors.csv", rows)
 
     # aggregate over radii and speeds (the law is scale free: errors depend on dt/t_c only)
     agg: dict[tuple[str, float, str], dict[str, np.ndarray]] = {}
@@ -255,7 +248,7 @@ def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 def analyse_packs(results: dict[str, list[dict[str, Any]]], tc: float, out: Path,
                   tol: float = 0.005) -> None:
     write_csv(out / "pack_packs.csv", [{"setting": name, **row} for name, rows in results.items()
-                                       for row in rows], PACK_FIELDS)
+                                       for row in rows], fields=PACK_FIELDS)
     ok = {n: [r for r in rows if not r["error"]] for n, rows in results.items()}
     ref = {q: np.array([r[q] for r in ok[REFERENCE]]) for q in ("phi", "z")}
     table, paper = [], {}

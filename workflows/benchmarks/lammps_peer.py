@@ -12,7 +12,7 @@ same state with both codes, alternately, ``--repeats`` times:
 
 Two LAMMPS contact laws are run (see README.md in this folder for the mapping):
 
-- ``viscoelastic`` (the issue's): ``hertz/material E eta_n0 nu damping viscoelastic
+- ``viscoelastic`` (the usual granular choice): ``hertz/material E eta_n0 nu damping viscoelastic
   tangential linear_nohistory 1.0 mu``; its damping eta_n0 m* sqrt(R* delta) grows as
   delta^(1/2), ours as delta^(1/4), so eta_n0 is chosen to give our damping at the mean
   overlap of the bed (separately for pairs and walls);
@@ -43,11 +43,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pypack.bench.benchmark.beds import Bed, build_bed, lattice_gas
-from pypack.bench.benchmark.benchmark import format_machine
 
 import pypack
 from pypack.analysis.contacts import contacts_per_particle, touching_pairs
+from pypack.bench.beds import Bed, build_bed, lattice_gas
+from pypack.bench.machine import format_machine
 from pypack.export import write_lammps_data
 from pypack.scene.physics import effective_modulus, masses
 

@@ -16,10 +16,10 @@ import statistics
 import time
 from pathlib import Path
 
-from pypack.bench.benchmark.benchmark import format_machine
-
 import pypack
 from pypack.analysis.contacts import contacts_per_particle
+from pypack.bench.machine import format_machine
+from pypack.bench.tables import command_line
 from pypack.scene.paper import example_scene
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -75,14 +75,13 @@ def main() -> None:
     ap.add_argument("--seeds", nargs="+", type=int, default=[1])
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=RESULTS, help="output folder (results/)")
     args = ap.parse_args()
     rows = [(ex, seed, compare(ex, seed, args.repeats, args.threads))
             for ex in args.examples for seed in args.seeds]
     text = table(rows, example_scene("5.3").fast())
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "speedup.md").write_text(
-        text + f"\nCommand: python workflows/fast/speedup.py --examples {' '.join(args.examples)}"
-        f" --seeds {' '.join(map(str, args.seeds))} --repeats {args.repeats}\n")
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "speedup.md").write_text(text + f"\nCommand: {command_line(__file__)}\n")
     print(text)
 
 

@@ -1,5 +1,5 @@
 """The 10-pack verification of Scene.fast(): the paper study at the exact and at the fast
-settings, cell by cell (README, "Only what moves").
+settings, cell by cell (docs/performance.md, "The 10-pack verification").
 
     pypack study workflows/paper/study.toml -o out/paper_exact.nc --workers 2 --yes
     pypack study workflows/paper/study.toml -o out/paper_fast.nc --workers 2 --fast
@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from pypack.study.plan import open_study
+from pypack.study import open_study
 
 RESULTS = Path(__file__).resolve().parent / "results"
-#: The issue's bound on |fast mean - exact mean| of phi per cell.
+#: The bound on |fast mean - exact mean| of phi per cell that Scene.fast() must meet.
 CELL_BOUND = 0.005
 
 
@@ -74,12 +74,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("exact", type=Path)
     ap.add_argument("fast", type=Path)
+    ap.add_argument("--out", type=Path, default=RESULTS, help="output folder (results/)")
     args = ap.parse_args()
     exact, fast = open_study(args.exact), open_study(args.fast)
     rows = cell_rows(exact, fast)
     text = table(rows, exact, fast)
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "verification.md").write_text(
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "verification.md").write_text(
         f"# Scene.fast() against the paper's settings, 10 packs per cell\n\n"
         f"`python workflows/fast/verify.py {args.exact} {args.fast}`\n\n{text}")
     np.set_printoptions(precision=4)

@@ -2,7 +2,7 @@
 and the same seeds: ``per-try`` (the paper's: a new radius on every try) against ``law``
 (each layer's radii drawn first, placed largest first, the rest carried over).
 
-    python workflows/paper/placement.py 5.4 3     # example, packs per rule
+    python workflows/paper/placement.py 5.4 3     # example, packs per rule (default 5.2 5)
 
 Prints one JSON line per pack, then per rule: phi (mean ± sample std), the mean placed
 radius over the law's mean, the Kolmogorov-Smirnov distance of the placed radii from
@@ -11,8 +11,8 @@ the law, N and the wall time per pack.
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 import time
 import warnings
 
@@ -32,7 +32,7 @@ def main(name: str, packs: int) -> None:
         scene = base.replace(**{"layers.placement": placement})
         for seed in range(packs):
             start = time.perf_counter()
-            pack = pypack.generate(scene, seed=seed)
+            pack = pypack.generate(scene, seed=seed, yes=True)
             wall = time.perf_counter() - start
             rows.append({"placement": placement, "seed": seed, "phi": pack.phi,
                          "n": pack.info["n_particles"], "mean_r": float(pack.radii.mean()),
@@ -50,5 +50,15 @@ def main(name: str, packs: int) -> None:
               f"wall {np.mean([r['wall'] for r in sel]):.1f} s per pack")
 
 
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("example", nargs="?", default="5.2", choices=("5.1", "5.2", "5.3", "5.4"),
+                        help="paper example (default 5.2)")
+    parser.add_argument("packs", nargs="?", type=int, default=5,
+                        help="packs per rule, seeds 0, 1, ... (default 5)")
+    return parser.parse_args(argv)
+
+
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "5.2", int(sys.argv[2]) if len(sys.argv) > 2 else 5)
+    args = parse()
+    main(args.example, args.packs)

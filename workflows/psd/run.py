@@ -16,7 +16,6 @@ file is kept. See README.md.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import os
 import platform
@@ -29,6 +28,7 @@ from scipy import stats
 
 import pypack
 import pypack.plot
+from pypack.bench.tables import write_csv
 
 HERE = Path(__file__).resolve().parent
 #: ASTM C778 graded sand: sieve apertures (m) and the standard's % passing bands.
@@ -58,13 +58,6 @@ def fmt(values: list[float], digits: int = 4) -> str:
     if v.size == 1:
         return f"{v[0]:.{digits}f}"
     return f"{v.mean():.{digits}f} ± {v.std(ddof=1):.{digits}f}"
-
-
-def write_csv(path: Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
 
 
 def run(seeds: int, out: Path) -> None:
@@ -128,9 +121,9 @@ def run(seeds: int, out: Path) -> None:
                               "phi_mean": round(float(a[:, k].mean()), 4),
                               "phi_std": round(float(a[:, k].std(ddof=1)), 4)
                               if a.shape[0] > 1 else ""})
-    write_csv(out / "packs.csv", rows)
-    write_csv(out / "passing.csv", passing)
-    write_csv(out / "profiles.csv", prof_rows)
+    write_csv(out / "packs.csv", rows, digits=None)
+    write_csv(out / "passing.csv", passing, digits=None)
+    write_csv(out / "profiles.csv", prof_rows, digits=None)
     figures(out, base, law, packs, profiles, edges)
     tables(out, base, rows, passing, profiles, edges, total, load0, load1, seeds)
     print(f"total {total:.0f} s, load {load0} -> {load1}")

@@ -4,14 +4,15 @@ Paper example 5.3 (3D congruent spheres, r = 0.02 m, H_d = 0.5 m; about 9 700 sp
 its 1 m x 1 m floor) at ``Scene.fast()`` settings, on square floors of side
 L = sqrt(N_target / 9700) m. Each size is one whole pack, ``pypack.generate(scene, seed,
 threads=..., yes=True)``, in its own child process, so that its peak memory is its own:
-the child imports pypack, builds the scene, fills the speed cache the cost guard may
-ask for (outside the timed part), returns freed heap to the system, reads VmRSS and
-resets the peak (``/proc/self/clear_refs``), runs the pack and reads VmHWM. It then
+the child imports pypack, builds the scene, takes this build's measured speed
+(``pypack.bench.speed.measured_speed``, measured once and stored, outside the timed
+part), returns freed heap to the system, reads VmRSS and resets the peak
+(``/proc/self/clear_refs``), runs the pack and reads VmHWM. It then
 replays the two memory-heavy phases of a pack on the finished bed, each with its own
 peak: one short settling stage of the particles the last stage had (cell-order copies,
 the core's work arrays, neighbour list, per-pair coefficients) and the contact count
 that ``generate`` ends with. The parent writes ``results/scale.md`` (with a model of the
-peak from the code, in bytes per particle) and ``results/scale.csv``.
+peak from the code in bytes per particle, memory_model.py) and ``results/scale.csv``.
 
     python workflows/scale/run.py                         # N = 1e4 (the 1 m floor), 1e5, 1e6
     python workflows/scale/run.py --floors 0.3 0.5 --reference 0.3   # a quick test
@@ -22,18 +23,20 @@ See README.md in this folder.
 from __future__ import annotations
 
 import argparse
-import csv
 import ctypes
 import gc
 import json
 import math
 import os
-import shlex
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from memory_model import MB, grid_cells, memory_table, model_totals, phase_sentence
+
+from pypack.bench.tables import command_line, write_csv
 
 HERE = Path(__file__).resolve().parent
 #: Spheres of example 5.3 on its 1 m x 1 m floor (at H_d = 0.5 m), to size the floors.
@@ -45,7 +48,6 @@ SNAP = 0.05
 REPLAY_STEPS = 50
 #: The marker of the child's one result line on stdout.
 MARK = "SCALE-RESULT "
-MB = 1.0e6
 
 
 # ---------------------------------------------------------------------------------------
@@ -102,28 +104,16 @@ def scale_scene(floor: float) -> Any:
     return base.replace(**{"domain.length": floor, "domain.width": floor}).fast()
 
 
-def grid_cells(positions: Any, reach: float, n: int) -> int:
-    """Cells of the core's linked-cell grid for these positions (fortran/pypack_cells.f90
-    grid_build: edge >= reach, enlarged by 1.25 until at most 4 n + 64 cells)."""
-    import numpy as np
-    extent = positions.max(axis=0) - positions.min(axis=0)
-    size = reach
-    while True:
-        cells = np.floor(extent / size) + 1.0
-        if float(np.prod(cells)) <= 4.0 * n + 64.0:
-            return int(np.prod(cells))
-        size *= 1.25
-
-
 def last_stage(pack: Any) -> tuple[Any, Any]:
     """(index, held) of the particles of the pack's last stage, taken on the finished bed:
-    the active zone below the top before the last layer (``stage_split``), or, as
-    ``generate`` passes the whole bed, ``slice(None)`` with none held."""
+    the active zone (``stage_split``) below the top before the last layer (the bed top
+    the pack recorded after the layer before it), or, as ``generate`` passes the whole
+    bed, ``slice(None)`` with none held."""
     import numpy as np
 
     from pypack.packing.active_zone import stage_split
-    older = pack.layer < pack.layer.max()
-    top = float(np.max(pack.positions[older, -1] + pack.radii[older])) if older.any() else 0.0
+    tops = pack.layers["height_max"]
+    top = float(tops[-2]) if tops.size > 1 else 0.0
     split = stage_split(pack.positions, pack.radii, top, pack.scene)
     if split is None:
         return slice(None), np.zeros(pack.radii.size, dtype=bool)
@@ -173,12 +163,15 @@ def child(floor: float, seed: int, threads: int) -> dict[str, Any]:
     import numpy as np
 
     import pypack
+    from pypack.bench.speed import measured_speed
     from pypack.packing.estimate import estimate
     scene = scale_scene(floor)
-    # The cost guard of generate measures this build's speed (once, cached) when the
-    # work is large: done here, outside the timed part and before the baseline.
-    est = estimate(scene, threads, measure=None)
-    pack, mem = peak_of(lambda: pypack.generate(scene, seed, threads=threads, yes=True))
+    # This build's speed (measured once and stored), for the estimate's time: taken
+    # here, outside the timed part and before the baseline; generate measures nothing.
+    speed = measured_speed(scene.domain.dimension, threads)
+    est = estimate(scene, threads, speed=speed)
+    pack, mem = peak_of(lambda: pypack.generate(scene, seed, threads=threads, yes=True,
+                                                speed=speed))
     index, held = last_stage(pack)
     _, stage_mem = peak_of(lambda: replay_stage(pack, index, held, threads))
     contacts, contact_mem = peak_of(lambda: replay_contacts(pack))
@@ -207,68 +200,9 @@ def child(floor: float, seed: int, threads: int) -> dict[str, Any]:
         "active_zone": not isinstance(index, slice),
         "contact_candidates": int(len(touching)),
         "estimate": {"n": est.n_particles, "memory_bytes": est.memory_bytes,
-                     "time_s": est.time_s, "speed_measured": est.speed_measured},
+                     "time_s": est.time_s, "speed_measured": est.speed_measured,
+                     "list_entries": est.list_entries},
     }
-
-
-# ---------------------------------------------------------------------------------------
-# Memory model: what the code keeps alive, bytes (docs: README.md of this folder)
-# ---------------------------------------------------------------------------------------
-
-def stage_model(res: dict[str, Any]) -> list[tuple[str, str, float]]:
-    """(component, bytes per stage particle, total bytes) alive during the core call of
-    the last stage, beyond the pack's state, from core.simulate and
-    fortran/pypack_integrate.inc + pypack_cells.f90."""
-    n, nd, t = res["stage_n"], res["dim"], res["threads"]
-    ns = (1 if nd == 2 else 3) if res["rotations"] else 0
-    p, cells = res["stage_pairs"], res["stage_cells"]
-    rows = []
-    if res["active_zone"]:
-        rows.append(("generate: stage copies x, v, w, r [index], index, held",
-                     f"{(2 * nd + ns + 1) * 8 + 9}", n * ((2 * nd + ns + 1) * 8 + 9)))
-    extra = 8 if res["active_zone"] else 0              # moving/fixed index arrays
-    rows += [
-        ("simulate: x, v, w, r in cell order, order, held mask (+ moving/fixed indices)",
-         f"{(2 * nd + ns + 1) * 8 + 9 + extra}", n * ((2 * nd + ns + 1) * 8 + 9 + extra)),
-        ("core: mass, inv_m, inv_r, inv_j", f"{24 + (8 if ns else 0)}",
-         n * (24 + (8 if ns else 0))),
-        ("core: xref, f, tq", f"{(2 * nd + ns) * 8}", n * (2 * nd + ns) * 8),
-        ("core: per-thread f, tq (nd + ns, n, threads), threads > 1",
-         f"{(nd + ns) * 8 * t if t > 1 else 0}", n * (nd + ns) * 8 * t if t > 1 else 0),
-        ("core: cell grid start (cells + 1), items, cell_of", "4 cells/n + 8",
-         4 * (cells + 1) + 8 * n),
-        ("core: neighbour list start, items (touched entries)", "4 + 4 pairs/n",
-         4 * (n + 1) + 4 * p),
-        ("core: pair_k, pair_d per listed pair", "16 pairs/n", 16 * p),
-        ("core: transients (grid fill, settled-test touch mask)", "max(4 cells/n, 4)",
-         4 * max(cells, n)),
-    ]
-    return rows
-
-
-def contact_model(res: dict[str, Any]) -> list[tuple[str, str, float]]:
-    """(component, bytes per particle, total bytes) of the contact count at the end of
-    generate (analysis.contacts.touching_pairs -> core.neighbour_pairs), at its two
-    peaks; m = candidate pairs (gap below 1e-12 r_max)."""
-    n, m = res["n"], res["contact_candidates"]
-    return [
-        ("neighbour_pairs: position copies (2), radii copy", "56", 56 * n),
-        ("neighbour_pairs: pairs buffer (2, 8 n) int32, zero-filled by f2py", "64", 64 * n),
-        ("neighbour_pairs: int64 pairs, lexsort order, sorted copy", "40 m/n", 40 * m),
-        ("touching_pairs: pairs, x[j], x[i], x[j] - x[i] (the later peak)", "88 m/n + 8",
-         88 * m + 8 * n),
-    ]
-
-
-def model_totals(res: dict[str, Any]) -> dict[str, float]:
-    """Predicted peak beyond the state at start, bytes: the pack's state plus the larger
-    of the two phases (the contact count's later peak counted, not its first)."""
-    state = sum(res["pack_bytes"].values())
-    stage = sum(b for _, _, b in stage_model(res))
-    c = contact_model(res)
-    contact = max(c[0][2] + c[1][2] + c[2][2], c[3][2])
-    return {"state": state, "stage": stage, "contact": contact,
-            "peak": state + max(stage, contact)}
 
 
 # ---------------------------------------------------------------------------------------
@@ -321,18 +255,13 @@ def table_rows(results: list[dict[str, Any]], reference: float) -> list[dict[str
             "list_pairs_per_particle": r["list_pairs_all"] / r["n"],
             "stage_particles": r["stage_n"], "stage_held": r["stage_held"],
             "estimate_n": r["estimate"]["n"], "estimate_peak_mb": r["estimate"]["memory_bytes"] / MB,
+            "estimate_time_s": r["estimate"]["time_s"],
+            "estimate_list_per_particle": (r["estimate"].get("list_entries", math.nan)
+                                           / r["estimate"]["n"]),
             "settled": r["settled"], "max_overlap": r["max_overlap"], "threads": r["threads"],
             "seed": r["seed"], "load_average": r["load_average"],
         })
     return rows
-
-
-def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: f"{v:.6g}" if isinstance(v, float) else v for k, v in row.items()})
 
 
 def main_table(rows: list[dict[str, Any]], reference: float) -> list[str]:
@@ -351,68 +280,14 @@ def main_table(rows: list[dict[str, Any]], reference: float) -> list[str]:
     return out
 
 
-def memory_table(results: list[dict[str, Any]]) -> list[str]:
-    """The model's components in bytes per pack particle, one column per size, against
-    the measured peaks."""
-    cols = " | ".join(f"L = {r['floor']:.4g} m, N = {r['n']}" for r in results)
-    out = [f"| component | B per stage particle | {cols} |",
-           "|---|---|" + "---|" * len(results)]
-
-    def line(name: str, formula: str, values: list[float]) -> None:
-        out.append(f"| {name} | {formula} | " + " | ".join(f"{v:.0f}" for v in values) + " |")
-
-    first = results[0]
-    line("pack state: positions, velocities, spins, radii, layer (measured nbytes)", "—",
-         [sum(r["pack_bytes"].values()) / r["n"] for r in results])
-    stages = ", ".join(str(r["stage_n"]) for r in results)
-    out.append(f"| *during the last stage's core call (stage: {stages} particles)* | | "
-               + " | ".join("" for _ in results) + " |")
-    for k, (name, formula, _) in enumerate(stage_model(first)):
-        line(name, formula, [stage_model(r)[k][2] / r["n"] for r in results])
-    line("**stage phase, model**", "", [model_totals(r)["stage"] / r["n"] for r in results])
-    line("**stage phase, measured** (replayed stage: VmHWM − VmRSS)", "",
-         [r["stage_memory"]["peak"] / r["n"] for r in results])
-    out.append("| *the contact count at the end of generate* | B per particle | "
-               + " | ".join("" for _ in results) + " |")
-    for k, (name, formula, _) in enumerate(contact_model(first)):
-        line(name, formula, [contact_model(r)[k][2] / r["n"] for r in results])
-    line("**contact phase, model** (larger of its two peaks)", "",
-         [model_totals(r)["contact"] / r["n"] for r in results])
-    line("**contact phase, measured** (replayed: VmHWM − VmRSS)", "",
-         [r["contact_memory"]["peak"] / r["n"] for r in results])
-    line("**model: state + larger phase**", "", [model_totals(r)["peak"] / r["n"] for r in results])
-    line("**measured peak of the pack** (VmHWM − VmRSS before generate)", "",
-         [r["memory"]["peak"] / r["n"] for r in results])
-    out.append("| counts: listed pairs per stage particle; cells per stage particle; "
-               "contact candidates per particle | | "
-               + " | ".join(f"{r['stage_pairs'] / r['stage_n']:.2f}; "
-                            f"{r['stage_cells'] / r['stage_n']:.2f}; "
-                            f"{r['contact_candidates'] / r['n']:.2f}" for r in results) + " |")
-    return out
-
-
-def phase_sentence(r: dict[str, Any]) -> str:
-    """Which phase holds the peak of one size, by the replays and by the model."""
-    n, model = r["n"], model_totals(r)
-    stage, contact = r["stage_memory"]["peak"] / n, r["contact_memory"]["peak"] / n
-    holder = "the settling stage" if stage >= contact else "the final contact count"
-    rest = r["memory"]["peak"] - sum(r["pack_bytes"].values()) - max(stage, contact) * n
-    return (f"- L = {r['floor']:.4g} m: {holder} holds the peak (replayed: stage {stage:.0f}, "
-            f"contact count {contact:.0f} B/particle; model {model['stage'] / n:.0f} and "
-            f"{model['contact'] / n:.0f}); the pack's peak exceeds state + larger phase by "
-            f"{rest / MB:.2f} MB ({rest / n:.0f} B/particle: costs that do not grow with N, "
-            "such as first-use allocations and allocator slack, weigh heavily per particle "
-            "at small N; the replays carry some too).")
-
-
 def write_markdown(results: list[dict[str, Any]], rows: list[dict[str, Any]], args: Any,
                    path: Path) -> None:
-    from pypack.bench.benchmark.benchmark import format_machine
+    from pypack.bench.machine import format_machine
     s = results[0]["settings"]
     lines = [
         "# Cost and memory of a whole pack against N (example 5.3, `Scene.fast()`)",
         "",
-        f"Command: `{command_line()}`",
+        f"Command: `{command_line(__file__)}`",
         "",
         f"Machine: {format_machine()}",
         "",
@@ -427,7 +302,8 @@ def write_markdown(results: list[dict[str, Any]], rows: list[dict[str, Any]], ar
         "",
         *main_table(rows, args.reference),
         "",
-        "Estimate of `pypack.estimate` (upper bounds, densest packing) against the run: "
+        "Estimate of `pypack.packing.estimate.estimate` (upper bounds, densest packing) "
+        "against the run: "
         + "; ".join(f"L = {r['floor']:.4g} m: N {r['estimate']['n']} vs {r['n']}, peak "
                     f"{r['estimate']['memory_bytes'] / MB:.1f} MB vs "
                     f"{r['memory']['peak'] / MB:.1f} MB" for r in results) + ".",
@@ -447,11 +323,6 @@ def write_markdown(results: list[dict[str, Any]], rows: list[dict[str, Any]], ar
         "",
     ]
     path.write_text("\n".join(lines), encoding="utf-8")
-
-
-def command_line() -> str:
-    argv = sys.argv[1:]
-    return "python workflows/scale/run.py" + (" " + shlex.join(argv) if argv else "")
 
 
 def parse(argv: list[str] | None) -> argparse.Namespace:
@@ -489,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
         if any(math.isclose(r["floor"], args.reference) for r in results):
             done = sorted(results, key=lambda r: r["floor"])
             rows = table_rows(done, args.reference)       # written after every size
-            write_csv(rows, args.out / "scale.csv")
+            write_csv(args.out / "scale.csv", rows)
             write_markdown(done, rows, args, args.out / "scale.md")
     print((args.out / "scale.md").read_text(encoding="utf-8"))
     return 0

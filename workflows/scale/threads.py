@@ -3,13 +3,12 @@
 (a) Speed-up. Example 5.3 at ``Scene.fast()`` on its 1 m floor (``--floor``), one whole
 pack ``pypack.generate(scene, seed, threads=t)`` with t = 1 and t = 2, interleaved
 (1, 2, then 2, 1, ...), ``--repeats`` times, the same seed, in this process. Per pack:
-wall time of ``generate``, process CPU time, and the time inside its settling stages:
-``generate`` calls ``pypack.core.simulate`` once per layer, and for the length of the
-run this script wraps that one name in the ``pypack.generate`` module with a timer
-(restored afterwards; the wrapper only reads the clock and the stage's ``info``, so the
-pack is the same). ``simulate`` time includes its Python copies and cell order; the
-core time is the compiled call alone (``info["wall_time_s"]``). The ratios are of the
-medians.
+wall time of ``generate``, process CPU time, and the time inside its settling stages,
+from the :class:`~pypack.packing.records.StageState` that ``generate`` hands its
+``on_stage`` hook after every stage (the hook only keeps three numbers, so the pack is
+the same): the stage time (``settle_wall_time``: ``simulate`` with its Python copies and
+cell order, and with an active zone choosing and copying the zone) and the core time
+(``core_wall_time``, the compiled call alone). The ratios are of the medians.
 
 (b) Profile. One whole pack at threads = 1 in a child process under
 ``py-spy record --native`` (raw collapsed stacks), from interpreter start to exit; each
@@ -25,9 +24,7 @@ See README.md in this folder.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
-import importlib
 import json
 import os
 import shlex
@@ -38,9 +35,10 @@ import sys
 import tempfile
 import time
 from collections import Counter
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+from pypack.bench.tables import command_line, write_csv
 
 HERE = Path(__file__).resolve().parent
 MARK = "THREADS-RESULT "
@@ -73,21 +71,21 @@ NATIVE_RULES = (
 )
 #: Python frames (function, file ending) -> category.
 PY_RULES = (
-    ("progress", "pypack/core.py", "progress callback (Ctrl-C check)"),
-    ("place", "pypack/layers.py", "RSA placement"),
-    ("rsa_layer", "pypack/core.py", "RSA placement"),
-    ("rsa_place", "pypack/core.py", "RSA placement"),
-    ("cell_order", "pypack/core.py", "between stages: cell order"),
-    ("stage_split", "pypack/active_zone.py", "between stages: stage_split"),
+    ("progress", "pypack/native/settle.py", "progress callback (Ctrl-C check)"),
+    ("place", "pypack/packing/layers.py", "RSA placement"),
+    ("rsa_layer", "pypack/native/rsa.py", "RSA placement"),
+    ("rsa_place", "pypack/native/rsa.py", "RSA placement"),
+    ("cell_order", "pypack/native/convert.py", "between stages: cell order"),
+    ("stage_split", "pypack/packing/active_zone.py", "between stages: stage_split"),
     ("vstack", "", "between stages: numpy vstack / concatenate"),
     ("concatenate", "", "between stages: numpy vstack / concatenate"),
-    ("simulate", "pypack/core.py", "between stages: simulate's copies and checks"),
+    ("simulate", "pypack/native/settle.py", "between stages: simulate's copies and checks"),
     ("surface_height", "", "between stages: bed height"),
     ("max_height", "", "between stages: bed height"),
-    ("settling_state", "pypack/generate.py", "end: phi and contact count"),
+    ("settling_state", "pypack/packing/generate.py", "end: phi and contact count"),
     ("contacts_per_particle", "", "end: phi and contact count"),
     ("packing_density", "", "end: phi and contact count"),
-    ("estimate", "pypack/estimate.py", "before: checks and cost estimate"),
+    ("estimate", "pypack/packing/estimate.py", "before: checks and cost estimate"),
     ("check_cost", "", "before: checks and cost estimate"),
     ("check_load", "", "before: checks and cost estimate"),
     ("check_step", "", "before: checks and cost estimate"),
@@ -108,40 +106,22 @@ def fast_scene(floor: float) -> Any:
     return base.replace(**{"domain.length": floor, "domain.width": floor}).fast()
 
 
-@contextlib.contextmanager
-def timed_stages() -> Iterator[list[dict[str, float]]]:
-    """While active, every ``simulate`` call that ``generate`` makes is timed; yields the
-    list of stage records (``simulate_s``, ``core_s``)."""
-    module = importlib.import_module("pypack.packing.generate")
-    original = module.simulate
-    records: list[dict[str, float]] = []
-
-    def timed(*args: Any, **kwargs: Any) -> Any:
-        t0 = time.perf_counter()
-        out = original(*args, **kwargs)
-        records.append({"simulate_s": time.perf_counter() - t0,
-                        "core_s": float(out.info["wall_time_s"]),
-                        "rebuilds": float(out.info["rebuilds"])})
-        return out
-
-    module.simulate = timed
-    try:
-        yield records
-    finally:
-        module.simulate = original
-
-
 def one_pack(scene: Any, seed: int, threads: int) -> dict[str, Any]:
-    """One whole pack: wall and CPU time, and the time inside its stages."""
+    """One whole pack: wall and CPU time, and the time inside its stages (from the
+    stage states ``generate`` hands ``on_stage``)."""
     import pypack
-    with timed_stages() as stages:
-        cpu0, t0 = time.process_time(), time.perf_counter()
-        pack = pypack.generate(scene, seed, threads=threads)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    stages: list[tuple[float, float, int]] = []
+
+    def keep(state: Any) -> None:
+        stages.append((state.settle_wall_time, state.core_wall_time, state.rebuilds))
+
+    cpu0, t0 = time.process_time(), time.perf_counter()
+    pack = pypack.generate(scene, seed, threads=threads, yes=True, on_stage=keep)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     return {"threads": threads, "wall_s": wall, "cpu_s": cpu,
-            "simulate_s": sum(s["simulate_s"] for s in stages),
-            "core_s": sum(s["core_s"] for s in stages), "stages": len(stages),
-            "rebuilds": int(sum(s["rebuilds"] for s in stages)),
+            "simulate_s": sum(s[0] for s in stages),
+            "core_s": sum(s[1] for s in stages), "stages": len(stages),
+            "rebuilds": int(sum(s[2] for s in stages)),
             "n": int(pack.radii.size), "phi": float(pack.phi),
             "steps": int(pack.info["steps"]), "load_average": os.getloadavg()[0]}
 
@@ -178,7 +158,7 @@ def profile_target(floor: float, seed: int) -> dict[str, Any]:
     imported = time.perf_counter() - t0
     scene = fast_scene(floor)
     t0 = time.perf_counter()
-    pack = pypack.generate(scene, seed, threads=1)
+    pack = pypack.generate(scene, seed, threads=1, yes=True)
     return {"wall_s": time.perf_counter() - t0, "import_s": imported, "n": int(pack.radii.size),
             "phi": float(pack.phi), "steps": int(pack.info["steps"])}
 
@@ -238,7 +218,7 @@ def classify(frames: list[str]) -> str:
     parts = [frame_parts(f) for f in frames]
     if any(name == "_find_and_load" for name, _ in parts):
         return "import and startup"
-    if not any(name == "generate" and where.endswith("pypack/generate.py")
+    if not any(name == "generate" and where.endswith("pypack/packing/generate.py")
                for name, where in parts):
         return "outside generate (scene, interpreter start and exit)"
     in_settle = any(name == "f2py_rout__core_settle" for name, _ in parts)
@@ -276,8 +256,8 @@ def speedup_lines(runs: list[dict[str, Any]]) -> list[str]:
     one, two = medians(runs, 1), medians(runs, 2)
     rest1, rest2 = one["wall_s"] - one["simulate_s"], two["wall_s"] - two["simulate_s"]
     bound = one["wall_s"] / (rest1 + one["simulate_s"] / 2.0)
-    out = ["| threads | repeat | wall (s) | CPU (s) | in simulate (s) | in the core call (s) "
-           "| outside simulate (s) | N | φ | steps | list rebuilds | load average |",
+    out = ["| threads | repeat | wall (s) | CPU (s) | in the stages (s) | in the core call (s) "
+           "| outside the stages (s) | N | φ | steps | list rebuilds | load average |",
            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in runs:
         out.append(f"| {r['threads']} | {r['repeat']} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} "
@@ -289,13 +269,15 @@ def speedup_lines(runs: list[dict[str, Any]]) -> list[str]:
         "| median | 1 thread (s) | 2 threads (s) | 1 / 2 |",
         "|---|---|---|---|",
         *(f"| {label} | {one[k]:.2f} | {two[k]:.2f} | {one[k] / two[k]:.2f} |"
-          for label, k in (("whole pack (wall)", "wall_s"), ("inside simulate", "simulate_s"),
+          for label, k in (("whole pack (wall)", "wall_s"),
+                           ("inside the settling stages", "simulate_s"),
                            ("inside the core call", "core_s"), ("process CPU", "cpu_s"))),
-        f"| outside simulate (RSA, Python between stages) | {rest1:.2f} | {rest2:.2f} "
+        f"| outside the stages (RSA, Python between stages) | {rest1:.2f} | {rest2:.2f} "
         f"| {rest1 / rest2:.2f} |",
         "",
-        f"Outside `simulate` is {rest1 / one['wall_s']:.1%} of the 1-thread pack: even a "
-        f"perfect 2-thread `simulate` would make the whole pack at most {bound:.2f}x faster. "
+        f"Outside the settling stages is {rest1 / one['wall_s']:.1%} of the 1-thread pack: "
+        f"even perfect 2-thread stages would make the whole pack at most {bound:.2f}x "
+        "faster. "
         + load_note(runs),
     ]
     return out
@@ -356,18 +338,6 @@ def write_leaves(stacks: list[tuple[list[str], int]], path: Path) -> None:
             writer.writerow([category, frame, count])
 
 
-def write_csv(runs: list[dict[str, Any]], path: Path) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(runs[0]))
-        writer.writeheader()
-        writer.writerows(runs)
-
-
-def command_line() -> str:
-    argv = sys.argv[1:]
-    return "python workflows/scale/threads.py" + (" " + shlex.join(argv) if argv else "")
-
-
 def parse(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--floor", type=float, default=1.0, help="floor side L, m (default 1.0)")
@@ -389,16 +359,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.profile_target:
         print(MARK + json.dumps(profile_target(args.floor, args.seed)), flush=True)
         return 0
-    from pypack.bench.benchmark.benchmark import format_machine
+    from pypack.bench.machine import format_machine
     args.out.mkdir(parents=True, exist_ok=True)
     lines = ["# Threads: whole-pack speed-up and profile (example 5.3, `Scene.fast()`)", "",
-             f"Command: `{command_line()}`", "", f"Machine: {format_machine()}", "",
+             f"Command: `{command_line(__file__)}`", "", f"Machine: {format_machine()}", "",
              f"Floor {args.floor:g} m x {args.floor:g} m, seed {args.seed}."]
     plain: dict[str, float] = {}
     if not args.no_speedup:
         print(f"(a) speed-up, {args.repeats} repeats", flush=True)
         runs = speedup_runs(args.floor, args.seed, args.repeats)
-        write_csv(runs, args.out / "threads.csv")
+        write_csv(args.out / "threads.csv", runs, digits=None)
         plain["pack_s"] = medians(runs, 1)["wall_s"]
         lines += ["", "## (a) 2 threads against 1, whole packs interleaved", "",
                   *speedup_lines(runs)]
@@ -422,13 +392,16 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def shown_command(cmd: list[str]) -> str:
-    """The py-spy command as a user types it: tool names bare, paths relative."""
+    """The py-spy command as a user types it: tool names bare, paths relative (this
+    script from the top of the checkout)."""
     cut = cmd.index("--")
     here = str(Path.cwd())
     shown = ["py-spy", *cmd[1:cut + 1], "python", *cmd[cut + 2:]]
     out = shown.index("-o") + 1
     if not shown[out].startswith(here + os.sep):
         shown[out] = Path(shown[out]).name           # a temporary file
+    script = shown.index("python") + 1
+    shown[script] = command_line(shown[script], []).split(" ", 1)[1]
     return shlex.join(str(Path(c).relative_to(here)) if c.startswith(here + os.sep) else c
                       for c in shown)
 

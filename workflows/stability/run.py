@@ -1,4 +1,4 @@
-"""Stability of pypack on stiff and extreme cases, and how it meets wrong input (issue 5).
+"""Stability of pypack on stiff and extreme cases, and how it meets wrong input.
 
 One command::
 
@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import csv
 import math
 import subprocess
 import sys
@@ -33,6 +32,7 @@ from matplotlib.figure import Figure
 
 import pypack
 from pypack.analysis.contacts import contacts_per_particle
+from pypack.bench.tables import markdown_table, write_csv
 from pypack.scene.container import set_dotted
 from pypack.scene.physics import hertz_step, masses, scene_collision_time
 from pypack.testing.checks import brute_force_pairs, check_pack, total_energy
@@ -376,23 +376,17 @@ def wrong_input(run: Run) -> None:
 # ---- Reports
 
 def md_table(rows: list[dict[str, Any]], cols: list[tuple[str, str]]) -> list[str]:
-    lines = ["| " + " | ".join(h for _, h in cols) + " |", "|" + "---|" * len(cols)]
-    for r in rows:
-        cells = [(f"{v:.2f}" if isinstance(v, float) else str(v)).replace("|", "/")
-                 for v in (r.get(k, "") for k, _ in cols)]
-        lines.append("| " + " | ".join(cells) + " |")
-    return lines
+    """Lines of a markdown table of ``rows``: one column per (key, heading), floats .2f."""
+    cells = [[f"{v:.2f}" if isinstance(v, float) else v for v in (r.get(k, "") for k, _ in cols)]
+             for r in rows]
+    return markdown_table([h for _, h in cols], cells).splitlines()
 
 
 def write_reports(out: Path, run: Run, limits: list[str], elapsed: float) -> None:
     cases, wrong = run.cases, run.wrong
     cols = ["section", "case", "expected", "outcome", "verdict", "phi", "n", "layers",
             "overlap", "settled", "z", "cpu_s", "message", "note"]
-    with open(out / "cases.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
-        w.writeheader()
-        w.writerows({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in r.items()}
-                    for r in cases)
+    write_csv(out / "cases.csv", cases, fields=cols, digits=3, extra="ignore")
     heads = {"n": "N", "overlap": "max overlap / r", "settled": "KE/(N m g d)", "z": "Z",
              "cpu_s": "CPU s", "message": "message / failed checks"}
     lines = ["# Stability cases", "",

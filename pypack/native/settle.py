@@ -1,0 +1,312 @@
+"""One settling stage in the compiled core (docs/model.md §3): the parameter arrays of
+``_core.settle``, Ctrl-C while it runs, the energy at which a stage ends."""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import signal
+import threading
+import time
+import types
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .. import _core
+from ..errors import ParameterError
+from ..scene.container import Scene
+from ..scene.physics import masses, time_step
+from .convert import (
+    INT32_MAX,
+    _as_columns,
+    _finite_real,
+    _integer,
+    _spin_columns,
+    cell_order,
+    real_array,
+)
+from .rsa import container
+from .state import State
+from .status import INTEGRATORS, Status, raise_for_status
+
+#: Kinetic-energy samples returned per settling stage.
+KE_SAMPLES = 100
+
+#: The names of the slots of ``_core.settle``'s real and integer parameter arrays, in the
+#: order in which ``_core.settle_slots`` gives their positions (fortran/pypack_core_api.f90);
+#: the positions themselves are the core's (fortran/pypack_params.f90, rp_* and ip_*).
+REAL_PARAMETERS = (
+    "box", "period", "cylinder_radius", "density", "young", "poisson", "young_wall",
+    "poisson_wall", "damping", "friction", "wall_friction", "gravity", "drag", "vfluid",
+    "alpha1", "beta1", "alpha2", "beta2", "cutoff", "dt", "skin", "max_overlap", "ke_stop",
+)
+INTEGER_PARAMETERS = ("nsteps", "check_every", "nthreads", "integrator", "n_held",
+                      "ke_stop_from")
+
+
+@dataclass(frozen=True)
+class ParameterSlots:
+    """Where each named parameter sits in ``_core.settle``'s arrays (0-based)."""
+
+    real: Mapping[str, slice]         #: name -> its slots (3 for a vector) in rpar
+    n_real: int
+    integer: Mapping[str, int]        #: name -> its slot in ipar
+    n_int: int
+
+
+@functools.cache
+def parameter_slots() -> ParameterSlots:
+    """The layout of the parameter arrays, asked of the compiled core once per process."""
+    real, integer, n_real, n_int = _core.settle_slots()
+    starts = [int(s) - 1 for s in real]
+    bounds = sorted(starts) + [int(n_real)]
+    stop = dict(zip(bounds, bounds[1:], strict=False))    # a slot runs up to the next one
+    return ParameterSlots(
+        types.MappingProxyType({name: slice(s, stop[s]) for name, s in
+                                zip(REAL_PARAMETERS, starts, strict=True)}), int(n_real),
+        types.MappingProxyType({name: int(s) - 1 for name, s in
+                                zip(INTEGER_PARAMETERS, integer, strict=True)}), int(n_int))
+
+
+def parameter_arrays(real: Mapping[str, Any], integer: Mapping[str, int]
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """``_core.settle``'s arrays ``rpar`` (float64) and ``ipar`` (C int), filled by name.
+
+    ``real`` must give every name of :data:`REAL_PARAMETERS` (SI units; box, period and
+    vfluid three values each), ``integer`` every name of :data:`INTEGER_PARAMETERS`, and
+    neither any other name.
+    """
+    slots = parameter_slots()
+    for given, wanted, kind in ((real, slots.real, "real"), (integer, slots.integer, "integer")):
+        if set(given) != set(wanted):
+            raise ValueError(f"settle's {kind} parameters: missing "
+                             f"{sorted(set(wanted) - set(given))}, unknown "
+                             f"{sorted(set(given) - set(wanted))}")
+    rpar = np.zeros(slots.n_real)
+    for name, value in real.items():
+        where = slots.real[name]
+        values = np.asarray(value, dtype=np.float64).reshape(-1)
+        if values.size != where.stop - where.start:
+            raise ValueError(f"settle's parameter {name} takes {where.stop - where.start} "
+                             f"values, got {values.size}")
+        rpar[where] = values
+    ipar = np.zeros(slots.n_int, dtype=np.intc)
+    for name, value in integer.items():
+        ipar[slots.integer[name]] = value
+    return rpar, ipar
+
+
+#: Particle-steps between two calls of the core's progress callback (about 0.1 s).
+CHECK_PARTICLE_STEPS = 1_000_000
+
+
+class _Interrupts:
+    """Ctrl-C (and SIGTERM, SIGHUP) while the compiled core runs a stage.
+
+    In the main thread, while the stage runs, each of these signals whose handler is a
+    Python function only records itself (a handler that cannot raise). The core asks
+    :meth:`progress` every few steps; it then acts as the caller's handler would: with
+    Python's default SIGINT handler Ctrl-C stops the stage at once; a handler of the
+    caller's own (a study's, the command line's) is called right there, inside the
+    callback where its exception can be caught, and the stage stops only if it raises.
+    An ignored or default signal keeps its disposition, and outside the main thread
+    nothing is swapped.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+    def __init__(self) -> None:
+        self.pending: list[int] = []
+        self.stop = False
+        self.error: BaseException | None = None
+        main = threading.current_thread() is threading.main_thread()
+        self.previous: dict[int, Any] = {}
+        if main:
+            for sig in self.SIGNALS:
+                handler = signal.getsignal(sig)
+                if callable(handler):
+                    self.previous[sig] = handler
+
+    def _record(self, signum: int, frame: Any) -> None:
+        self.pending.append(signum)
+
+    def progress(self, steps: int) -> int:
+        """Asked by the core between steps: 1 stops the stage."""
+        while self.pending:
+            signum = self.pending.pop(0)
+            handler = self.previous[signum]
+            if handler is signal.default_int_handler:
+                self.stop = True
+            else:
+                try:
+                    handler(signum, None)
+                except BaseException as exc:          # noqa: BLE001 - re-raised after
+                    self.error, self.stop = exc, True
+        return 1 if self.stop else 0
+
+    @contextlib.contextmanager
+    def watching(self) -> Iterator[_Interrupts]:
+        for sig in self.previous:
+            signal.signal(sig, self._record)
+        try:
+            yield self
+        finally:
+            for sig, handler in self.previous.items():
+                signal.signal(sig, handler)
+            self.progress(0)                     # a signal after the last check
+
+
+
+def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration: float,
+             spins: Any = None, *, threads: int = 1, held: Any = None,
+             dt: float | None = None) -> State:
+    """Run one settling stage (no RSA): the whole time loop runs in the compiled core.
+
+    Parameters
+    ----------
+    positions : (N, dim) array_like, m
+        Centres, with a floor at 0: a box is [0, L] (x [0, B] in 3D) laterally (the
+        periodic axes of a periodic box are wrapped into it); a cylinder's centres are
+        measured from its axis, x = y = 0.
+    velocities : (N, dim) array_like, m/s
+    radii : (N,) array_like, m
+    scene : Scene
+        Material, forces and dynamics; ``domain.dimension`` must match ``dim``.
+    duration : float, s
+        Simulated time; ``round(duration / dt)`` steps are run.
+    spins : (N,) (2D) or (N, 3) (3D) array_like, rad/s, optional
+        Initial spins; ignored (and returned as None) when rotations are off.
+    threads : int
+        OpenMP threads for the pair loop (results agree to round-off).
+    held : (N,) array_like of bool, optional
+        Particles held fixed at rest (the active zone, docs/model.md §3): they are
+        contact partners of the moving ones but are not integrated and have no pairs
+        among themselves; their velocities and spins are taken and returned as zero.
+    dt : float, optional
+        The time step, s: a run's one step, as :func:`pypack.generate` passes it; default
+        :func:`pypack.scene.physics.time_step` of the scene (docs/model.md §3).
+
+    Returns
+    -------
+    State
+        ``info["particle_steps"]`` counts the moving particles only.
+    """
+    dim = scene.domain.dimension
+    r = real_array(radii, "radii").reshape(-1)
+    n = r.size
+    if np.any(r <= 0.0):
+        raise ParameterError("radii must be > 0 m")
+    x = _as_columns(positions, n, dim, "positions")
+    v = _as_columns(velocities, n, dim, "velocities")
+    duration = _finite_real(duration, "duration (s)", 0.0)
+    threads = _integer(threads, "threads", 1)
+    dyn = scene.dynamics
+    rotations = dyn.rotations
+    ns = 1 if dim == 2 else 3
+    w = _spin_columns(spins, n, dim) if rotations else np.zeros((ns, 0), order="F")
+    hold = np.zeros(n, dtype=bool) if held is None else np.asarray(held)
+    if hold.dtype != bool or hold.shape != (n,):
+        raise ParameterError(f"held must be a boolean array of shape ({n},), got "
+                             f"{hold.dtype} {hold.shape}")
+    n_held = int(np.count_nonzero(hold))
+    dt = time_step(scene) if dt is None else _finite_real(dt, "dt (s)", 0.0)
+    if dt <= 0.0:
+        raise ParameterError(f"dt must be > 0 s, got {dt!r}")
+    nsteps = int(round(duration / dt))
+    if nsteps > INT32_MAX:
+        raise ParameterError(
+            f"duration = {duration:g} s at dt = {dt:.3g} s is {nsteps:.3g} steps, more than "
+            f"the {INT32_MAX} steps one settling stage can count; shorten the stage")
+    if n == 0:
+        empty = np.zeros((0, dim))
+        return State(empty, empty.copy(), (np.zeros(0) if dim == 2 else np.zeros((0, 3)))
+                     if rotations else None,
+                     {"steps": 0, "wall_time_s": 0.0, "max_overlap": 0.0,
+                      "kinetic_energy": np.zeros(0), "kinetic_energy_steps": np.zeros(0, int),
+                      "rebuilds": 0, "particle_steps": 0, "dt": dt, "threads": threads})
+    # ke_stop is tested only once a new layer has had time to fall through its slab.
+    g = scene.forces.gravity
+    fall = np.sqrt(2.0 * scene.layers.thickness / g) if g > 0.0 else 0.0
+    ke_stop = stage_end_energy(r[~hold], scene)
+    ke_stop_from = int(np.ceil(fall / dt)) if ke_stop > 0.0 else 0
+    mat, frc = scene.material, scene.forces
+    nf = frc.nearfield
+    box, period, cylinder_radius = container(scene)
+    vfluid = np.zeros(3)
+    vfluid[: len(frc.fluid_velocity)] = frc.fluid_velocity
+    skin = dyn.skin * float(r.max()) if n else 1.0
+    # Run in cell order, moving particles first, held ones last; return in the caller's order.
+    cell = 2.0 * float(r.max())
+    if n_held == 0:
+        order = cell_order(x.T, cell)
+    else:
+        moving, fixed = np.flatnonzero(~hold), np.flatnonzero(hold)
+        order = np.concatenate([moving[cell_order(x[:, moving].T, cell)],
+                                fixed[cell_order(x[:, fixed].T, cell)]])
+        v[:, fixed] = 0.0
+        if rotations:
+            w[:, fixed] = 0.0
+    x, v, w, r = (np.asfortranarray(x[:, order]), np.asfortranarray(v[:, order]),
+                  np.asfortranarray(w[:, order]) if rotations else w, r[order])
+
+    rpar, ipar = parameter_arrays(
+        {"box": box, "period": period, "cylinder_radius": cylinder_radius,
+         "density": scene.particles.density, "young": mat.young, "poisson": mat.poisson,
+         "young_wall": mat.wall_young or mat.young,
+         "poisson_wall": mat.poisson if mat.wall_poisson is None else mat.wall_poisson,
+         "damping": mat.damping, "friction": mat.friction,
+         "wall_friction": mat.friction if mat.wall_friction is None else mat.wall_friction,
+         "gravity": frc.gravity, "drag": frc.drag, "vfluid": vfluid,
+         "alpha1": nf.alpha1, "beta1": nf.beta1, "alpha2": nf.alpha2, "beta2": nf.beta2,
+         "cutoff": nf.cutoff, "dt": dt, "skin": skin, "max_overlap": dyn.max_overlap,
+         "ke_stop": ke_stop},
+        {"nsteps": nsteps, "check_every": max(1, min(nsteps, CHECK_PARTICLE_STEPS // n)),
+         "nthreads": threads, "integrator": INTEGRATORS[dyn.integrator], "n_held": n_held,
+         "ke_stop_from": min(ke_stop_from, INT32_MAX)})
+
+    t0 = time.perf_counter()
+    interrupts = _Interrupts()
+    with interrupts.watching():
+        steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
+            x=x, v=v, w=w, r=r, rpar=rpar, ipar=ipar, progress=interrupts.progress,
+            nke=KE_SAMPLES)
+    wall = time.perf_counter() - t0
+    if interrupts.error is not None:
+        raise interrupts.error
+    if interrupts.stop or status == Status.INTERRUPTED:
+        raise KeyboardInterrupt(f"interrupted in the compiled core after {int(steps)} of "
+                                f"{nsteps} steps of a settling stage")
+    raise_for_status(int(status), scene, dt, int(steps), float(max_overlap))
+    keep = ke_step > 0
+    back = np.empty_like(order)
+    back[order] = np.arange(n)
+    x, v, r = x[:, back], v[:, back], r[back]
+    if rotations:
+        w = w[:, back]
+    spins_out = None
+    if rotations:
+        spins_out = w[0].copy() if dim == 2 else np.ascontiguousarray(w.T)
+    info = {
+        "steps": int(steps), "wall_time_s": wall, "max_overlap": float(max_overlap),
+        "kinetic_energy": ke[keep].copy(), "kinetic_energy_steps": ke_step[keep].copy(),
+        "rebuilds": int(rebuilds), "particle_steps": int(steps) * (n - n_held), "dt": dt,
+        "threads": threads,
+    }
+    return State(np.ascontiguousarray(x.T), np.ascontiguousarray(v.T), spins_out, info)
+
+
+def stage_end_energy(moving_radii: np.ndarray, scene: Scene) -> float:
+    """Kinetic energy per moving particle, J, below which a stage ends (0: never).
+
+    The larger of ``dynamics.ke_stop`` and ``dynamics.settled_energy`` m g d, with m and d
+    the mean mass and diameter of the moving particles (docs/model.md §3).
+    """
+    dyn = scene.dynamics
+    if dyn.settled_energy <= 0.0 or moving_radii.size == 0:
+        return dyn.ke_stop
+    mass = float(np.mean(masses(moving_radii, scene.particles.density)))
+    diameter = 2.0 * float(np.mean(moving_radii))
+    return max(dyn.ke_stop, dyn.settled_energy * mass * scene.forces.gravity * diameter)
