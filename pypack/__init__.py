@@ -6,9 +6,9 @@ the ``pypack`` command start at once; ``from pypack import generate`` works as u
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from ._lazy import lazy_names
 from ._version import __version__
 from .errors import (
     ConfirmationRequired,
@@ -49,15 +49,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    where = _LAZY.get(name)
-    if where is None:
-        raise AttributeError(f"module 'pypack' has no attribute {name!r}")
-    module = importlib.import_module(where, __name__)
-    value = module if name in ("analysis", "export") else getattr(module, name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals(), modules=("analysis", "export"))

@@ -443,7 +443,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 try:
                     return int(args.func(args))
                 except Exception as exc:
-                    if _after_interrupt(exc):
+                    # pypack's own errors (RunInterrupted too) say what happened.
+                    if not isinstance(exc, PypackError) and _after_interrupt(exc):
                         raise KeyboardInterrupt from exc
                     raise
             except RunInterrupted as exc:

@@ -29,10 +29,11 @@ from test_study_faults import (
     wait_for,
 )
 
-from pypack.study import Study, plan, run_study
+from pypack.study import Study, run_study
 from pypack.study.dask_executor import SchedulerLost, run_dask
 from pypack.study.executors import Stop
 from pypack.study.parts import check_part, fingerprint
+from pypack.study.plan import plan
 
 pytestmark = pytest.mark.filterwarnings("ignore::pypack.UnsettledPackWarning")
 

@@ -159,7 +159,7 @@ def _architecture_rooms() -> list[tuple[list[str], set[str]]]:
 
 def test_the_architecture_page_says_what_each_room_uses() -> None:
     """docs/architecture.md's rooms table: every room is in it, its "uses" column is the
-    code's (errors and _version left out), and a room uses only rooms above it."""
+    code's (errors, _version and _lazy left out), and a room uses only rooms above it."""
     graph = room_graph()
     rows = _architecture_rooms()
     listed = [room for names, _ in rows for room in names]
@@ -167,7 +167,7 @@ def test_the_architecture_page_says_what_each_room_uses() -> None:
     above: set[str] = set()
     for names, uses in rows:
         for room in names:
-            actual = graph[room] - {"pypack.errors", "pypack._version"}
+            actual = graph[room] - {"pypack.errors", "pypack._version", "pypack._lazy"}
             assert actual == uses, f"{room} uses {sorted(actual)}, the page says {sorted(uses)}"
             assert actual <= above, f"{room} uses {sorted(actual - above)}, listed below it"
         above.update(names)
@@ -257,6 +257,19 @@ def test_the_command_line_starts_without_heavy_modules(argv: list[str]) -> None:
     count, heavy = out.stderr.strip().splitlines()[-1].split(" ", 1)
     assert heavy == "[]", out.stderr
     assert int(count) <= START_MODULES, out.stderr
+
+
+@pytest.mark.parametrize("module", ["pypack.study.resume", "pypack.scene.fields",
+                                    "pypack.formats"])
+def test_a_light_module_imports_no_heavy_neighbour(module: str) -> None:
+    """What the command line imports after a signal (the resume line) or for its checks
+    loads no heavy module through its package's ``__init__``: an import stopped
+    half-way by a second signal could leave a broken module behind."""
+    code = (f"import sys, {module}; "
+            f"print([m for m in {HEAVY!r} if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
 
 
 def test_python_dash_m_pypack_runs_the_cli() -> None:

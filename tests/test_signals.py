@@ -32,8 +32,9 @@ from test_study_faults import (
     write_study,
 )
 
-from pypack.study import Study, open_study, plan, run_study
+from pypack.study import Study, open_study, run_study
 from pypack.study.parts import check_part, fingerprint
+from pypack.study.plan import plan
 
 pytestmark = pytest.mark.filterwarnings("ignore::pypack.UnsettledPackWarning")
 

@@ -26,9 +26,10 @@ import xarray as xr
 
 import pypack
 from pypack import ParameterError, PypackError
-from pypack.study import Study, available_cores, plan, run_study
+from pypack.study import Study, available_cores, run_study
 from pypack.study.ensemble import combine
 from pypack.study.parts import DamagedPartError, check_part, fingerprint
+from pypack.study.plan import plan
 
 pytestmark = pytest.mark.filterwarnings("ignore::pypack.UnsettledPackWarning")
 

@@ -70,7 +70,7 @@ def test_cell_scenes_are_built_once(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     s = Study.from_toml(study)
     assert len(built) == 4                       # one per cell, while reading
     cells = s.cells()
-    from pypack.study import plan
+    from pypack.study.plan import plan
     tasks = plan(s, tmp_path / "out.nc")
     assert len(built) == 4 and len(cells) == 4 and len(tasks) == 12
     assert s.cells() is not cells and s.cells() == cells      # a copy of the one list

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 from pypack import ParameterError, PypackError
-from pypack.study import Study, Sweep, plan, run_study
+from pypack.study import Study, Sweep, run_study
 from pypack.study.coordinates import sweep_coordinate
 from pypack.study.ensemble import combine
+from pypack.study.plan import plan
 from pypack.study.resume import resume_command
 
 BASE = """

@@ -9,6 +9,15 @@ scenes and reference data), :mod:`~pypack.scene.reference` (the key reference
 docs/scene.md).
 """
 
-from .container import Scene
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_names
+
+if TYPE_CHECKING:
+    from .container import Scene
+
+#: Imported when first used: ``pypack.scene.fields`` or ``.paper`` alone stay light.
+_LAZY = {"Scene": ".container"}
 
 __all__ = ["Scene"]
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals())

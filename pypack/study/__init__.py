@@ -11,11 +11,25 @@ stop signals), :mod:`~pypack.study.dask_executor` (a Dask cluster),
 command that resumes).
 """
 
-from .ensemble import cell_pack, summary
-from .parts import parts_dir
-from .plan import Study, plan
-from .run import available_cores, open_study, run_study
-from .sweeps import Cell, Sweep
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_names
+
+if TYPE_CHECKING:
+    from .ensemble import cell_pack, summary
+    from .parts import parts_dir
+    from .plan import Study
+    from .run import available_cores, open_study, run_study
+    from .sweeps import Cell, Sweep
+
+#: Public name -> its module; imported when first used, so that a light module of the
+#: study (``pypack.study.resume``) imports none of the heavy ones.
+_LAZY = {
+    "Cell": ".sweeps", "Study": ".plan", "Sweep": ".sweeps", "available_cores": ".run",
+    "cell_pack": ".ensemble", "open_study": ".run", "parts_dir": ".parts",
+    "run_study": ".run", "summary": ".ensemble",
+}
 
 __all__ = ["Cell", "Study", "Sweep", "available_cores", "cell_pack", "open_study",
-           "parts_dir", "plan", "run_study", "summary"]
+           "parts_dir", "run_study", "summary"]
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals())

@@ -18,7 +18,7 @@ module forces_helper
                                  pair_coefficients_2d => pair_coefficients
   implicit none (type, external)
   private
-  public :: scene_params, forces_3d, forces_2d, expect, failures
+  public :: scene_params, forces, expect, failures
 
   integer :: failures = 0          !< checks failed so far
 
@@ -61,9 +61,10 @@ contains
     p = params_from_arrays(rpar, ipar, nw)
   end function scene_params
 
-  !> Forces fs and moments ts on the spheres of a 3D scene (all of them moving and
-  !> checked against the walls), and the step's largest overlap ratio.
-  subroutine forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
+  !> Forces fs and moments ts on the particles of a scene (all of them moving and
+  !> checked against the walls), and the step's largest overlap ratio; 2D or 3D by the
+  !> rows of xs (one spin component in 2D, three in 3D).
+  subroutine forces(q, xs, vs, ws, rs, fs, ts, overlap)
     type(settle_params), intent(in) :: q
     real(dp), intent(in) :: xs(:, :), vs(:, :), ws(:, :), rs(:)
     real(dp), intent(out) :: fs(:, :), ts(:, :), overlap
@@ -81,34 +82,16 @@ contains
       overlap = 0.0_dp
       return
     end if
-    call pair_coefficients_3d(q, n, rs, ms, l, pairs)
-    call compute_forces_3d(q, n, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pairs, [(k, k = 1, n)], &
-                           fs, ts, overlap, wk)
-  end subroutine forces_3d
-
-  !> The same for a 2D scene (one spin component).
-  subroutine forces_2d(q, xs, vs, ws, rs, fs, ts, overlap)
-    type(settle_params), intent(in) :: q
-    real(dp), intent(in) :: xs(:, :), vs(:, :), ws(:, :), rs(:)
-    real(dp), intent(out) :: fs(:, :), ts(:, :), overlap
-    type(cell_grid) :: g
-    type(neighbour_list) :: l
-    type(pair_table) :: pairs
-    type(thread_forces) :: wk
-    real(dp) :: ms(size(rs))
-    integer :: n, k
-    n = size(rs)
-    ms = q%density * 4.0_dp / 3.0_dp * pi * rs**3
-    if (.not. listed(q, xs, rs, g, l)) then
-      fs = 0.0_dp
-      ts = 0.0_dp
-      overlap = 0.0_dp
-      return
+    if (size(xs, 1) == 3) then
+      call pair_coefficients_3d(q, n, rs, ms, l, pairs)
+      call compute_forces_3d(q, n, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pairs, &
+                             [(k, k = 1, n)], fs, ts, overlap, wk)
+    else
+      call pair_coefficients_2d(q, n, rs, ms, l, pairs)
+      call compute_forces_2d(q, n, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pairs, &
+                             [(k, k = 1, n)], fs, ts, overlap, wk)
     end if
-    call pair_coefficients_2d(q, n, rs, ms, l, pairs)
-    call compute_forces_2d(q, n, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pairs, [(k, k = 1, n)], &
-                           fs, ts, overlap, wk)
-  end subroutine forces_2d
+  end subroutine forces
 
   !> The neighbour list of a scene with its periods, as settle builds it; .false. (and a
   !> failure counted) when the grid refuses the scene.

@@ -8,7 +8,7 @@
 program test_contact
   use pypack_kinds, only: dp
   use pypack_params, only: settle_params
-  use forces_helper, only: scene_params, forces_3d, forces_2d, expect, failures
+  use forces_helper, only: scene_params, forces, expect, failures
   implicit none (type, external)
   type(settle_params) :: p
   real(dp) :: x(3, 2), v(3, 2), w(3, 2), r(2), f(3, 2), tq(3, 2), ovl
@@ -24,7 +24,7 @@ program test_contact
   v(:, 1) = [0.25_dp, 0.0_dp, 0.0_dp]
   v(:, 2) = [-0.25_dp, 0.0_dp, 0.0_dp]
   w = 0.0_dp
-  call forces_3d(p, x, v, w, r, f, tq, ovl)
+  call forces(p, x, v, w, r, f, tq, ovl)
   ! hand: (4/3) E* sqrt(0.005) (1e-4)^1.5 = 5.02831 N; d* = 2.51372 N s/m; F = 5.02831 + 0.5 d*
   call expect('pair normal force on i', f(1, 1), -6.285172760810359_dp, 1.0e-12_dp)
   call expect('pair force on j (third law)', f(1, 2), 6.285172760810359_dp, 1.0e-12_dp)
@@ -36,7 +36,7 @@ program test_contact
   ! moments r (n x F_t) = 0.01 * 1.00566 N m about +z on both spheres.
   v = 0.0_dp
   v(2, 2) = 0.1_dp
-  call forces_3d(p, x, v, w, r, f, tq, ovl)
+  call forces(p, x, v, w, r, f, tq, ovl)
   call expect('pair friction on i', f(2, 1), 0.2_dp * 5.028314888437672_dp, 1.0e-12_dp)
   call expect('pair friction on j', f(2, 2), -0.2_dp * 5.028314888437672_dp, 1.0e-12_dp)
   call expect('pair friction moment on i', tq(3, 1), 0.01_dp * 0.2_dp * 5.028314888437672_dp, &
@@ -46,7 +46,7 @@ program test_contact
   ! Spin w_z = 10 rad/s on i moves its contact point at w r = 0.1 m/s along +y, with j:
   ! no sliding, no friction (contact-point velocities, paper eq. 14 corrected).
   w(3, 1) = 10.0_dp
-  call forces_3d(p, x, v, w, r, f, tq, ovl)
+  call forces(p, x, v, w, r, f, tq, ovl)
   call expect('rolling contact: no friction', abs(f(2, 1)), 0.0_dp, 0.0_dp)
   w = 0.0_dp
 
@@ -55,7 +55,7 @@ program test_contact
   xw(:, 1) = [0.5_dp, 0.5_dp, 0.01_dp - 2.0e-5_dp]
   vw(:, 1) = [1.0_dp, 0.0_dp, -0.3_dp]
   ww = 0.0_dp
-  call forces_3d(p, xw, vw, ww, rw, fw, tw, ovl)
+  call forces(p, xw, vw, ww, rw, fw, tw, ovl)
   ! hand: (4/3) E* sqrt(0.01) (2e-5)^1.5 = 0.636037 N; d* = 2.82713 N s/m; F = 0.636037 + 0.3 d*
   call expect('wall normal force', fw(3, 1), 1.4841768594311155_dp, 1.0e-12_dp)
   call expect('wall friction -mu F_n', fw(1, 1), -0.2_dp * 1.4841768594311155_dp, 1.0e-12_dp)
@@ -93,7 +93,7 @@ contains
     xs(:, 2) = [0.1_dp - 0.013_dp, 0.5_dp, 0.5_dp]
     vs = 0.0_dp
     ws = 0.0_dp
-    call forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
+    call forces(q, xs, vs, ws, rs, fs, ts, overlap)
     call expect('seam 3D: Hertz force on 1 along +x', fs(1, 1), fhertz, 1.0e-12_dp)
     call expect('seam 3D: Hertz force on 2 along -x', fs(1, 2), -fhertz, 1.0e-12_dp)
     call expect('seam 3D: no y, z force', maxval(abs(fs(2:3, :))), 0.0_dp, 0.0_dp)
@@ -105,9 +105,9 @@ contains
     vs(:, 2) = [0.1_dp, -0.1_dp, 0.0_dp]
     ws(:, 1) = [1.0_dp, -2.0_dp, 3.0_dp]
     ws(:, 2) = [-0.5_dp, 0.0_dp, 4.0_dp]
-    call forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
+    call forces(q, xs, vs, ws, rs, fs, ts, overlap)
     shift = 0.05_dp
-    call forces_3d(q, xs + reshape([shift, 0.0_dp, 0.0_dp, shift, 0.0_dp, 0.0_dp], [3, 2]) &
+    call forces(q, xs + reshape([shift, 0.0_dp, 0.0_dp, shift, 0.0_dp, 0.0_dp], [3, 2]) &
                    - reshape([0.0_dp, 0.0_dp, 0.0_dp, 0.1_dp, 0.0_dp, 0.0_dp], [3, 2]), &
                    vs, ws, rs, f2, t2, overlap)
     do k = 1, 3
@@ -135,7 +135,7 @@ contains
     xs(:, 2) = [0.1_dp + 0.005_dp - 0.0108_dp, 0.12_dp + 0.006_dp - 0.0144_dp, 0.3_dp]
     vs = 0.0_dp
     ws = 0.0_dp
-    call forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
+    call forces(q, xs, vs, ws, rs, fs, ts, overlap)
     call expect('corner seam: force on 1 along x', fs(1, 1), 0.6_dp * fhertz, 1.0e-11_dp)
     call expect('corner seam: force on 1 along y', fs(2, 1), 0.8_dp * fhertz, 1.0e-11_dp)
     call expect('corner seam: force on 2 along x', fs(1, 2), -0.6_dp * fhertz, 1.0e-11_dp)
@@ -154,7 +154,7 @@ contains
     xs(:, 2) = [0.005_dp, 0.5_dp]
     vs = 0.0_dp
     ws = 0.0_dp
-    call forces_2d(q, xs, vs, ws, rs, fs, ts, overlap)
+    call forces(q, xs, vs, ws, rs, fs, ts, overlap)
     call expect('seam 2D: force on 1 along -x', fs(1, 1), -fhertz, 1.0e-12_dp)
     call expect('seam 2D: force on 2 along +x', fs(1, 2), fhertz, 1.0e-12_dp)
     call expect('seam 2D: no y force', maxval(abs(fs(2, :))), 0.0_dp, 0.0_dp)
@@ -179,7 +179,7 @@ contains
     xs(:, 4) = [0.0_dp, 0.0_dp, 0.3_dp]
     vs = 0.0_dp
     ws = 0.0_dp
-    call forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
+    call forces(q, xs, vs, ws, rs, fs, ts, overlap)
     ! Force along -radial: (0.6, -0.8) F on sphere 1, (-0.28, -0.96) F on sphere 2.
     call expect('cylinder: sphere 1 force x', fs(1, 1), 0.6_dp * f1, 1.0e-9_dp)
     call expect('cylinder: sphere 1 force y', fs(2, 1), -0.8_dp * f1, 1.0e-9_dp)
@@ -194,7 +194,7 @@ contains
 
     ! Sphere 1 moving into the wall at 0.3 m/s: F_n = F(2e-5) + 0.3 d* along -radial.
     vs(:, 1) = 0.3_dp * [-0.6_dp, 0.8_dp, 0.0_dp]
-    call forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
+    call forces(q, xs, vs, ws, rs, fs, ts, overlap)
     call expect('cylinder damped: force x', fs(1, 1), 0.6_dp * (f1 + 0.3_dp * d1), 1.0e-9_dp)
     call expect('cylinder damped: force y', fs(2, 1), -0.8_dp * (f1 + 0.3_dp * d1), 1.0e-9_dp)
 
@@ -202,7 +202,7 @@ contains
     ! F_n = F(2e-5) radial; friction mu F_n along -t = (0.8, 0.6, 0); moment
     ! r n x (mu F_n (-t)) = -r mu F_n z.
     vs(:, 1) = 0.2_dp * [-0.8_dp, -0.6_dp, 0.0_dp]
-    call forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
+    call forces(q, xs, vs, ws, rs, fs, ts, overlap)
     call expect('cylinder friction: force x', fs(1, 1), 0.6_dp * f1 + 0.8_dp * 0.2_dp * f1, 1.0e-9_dp)
     call expect('cylinder friction: force y', fs(2, 1), -0.8_dp * f1 + 0.6_dp * 0.2_dp * f1, 1.0e-9_dp)
     call expect('cylinder friction: moment z', ts(3, 1), -0.01_dp * 0.2_dp * f1, 1.0e-9_dp)
@@ -226,7 +226,7 @@ contains
     vs = 0.0_dp
     vs(1, :) = -0.5_dp                  ! moving towards where the wall x = 0 would be
     ws = 0.0_dp
-    call forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
+    call forces(q, xs, vs, ws, rs, fs, ts, overlap)
     call expect('periodic x: no wall force at x < r', maxval(abs(fs(:, 1))), 0.0_dp, 0.0_dp)
     call expect('periodic x: no wall force at x > L - r', maxval(abs(fs(:, 2))), 0.0_dp, 0.0_dp)
     call expect('periodic x: floor normal force', fs(3, 3), ffloor, 1.0e-9_dp)
@@ -234,7 +234,7 @@ contains
     call expect('periodic x: nothing along y', maxval(abs(fs(2, :))), 0.0_dp, 0.0_dp)
     q = scene_params()
     vs = 0.0_dp
-    call forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
+    call forces(q, xs, vs, ws, rs, fs, ts, overlap)
     call expect('open x: wall x = 0 pushes', fs(1, 1), fwall, 1.0e-9_dp)
     call expect('open x: wall x = L pushes', fs(1, 2), -fwall, 1.0e-9_dp)
 
@@ -243,7 +243,7 @@ contains
     xs(:, 1) = [0.5_dp, 0.003_dp, 0.5_dp]
     xs(:, 2) = [0.5_dp, 0.999_dp, 0.3_dp]
     xs(:, 3) = [0.004_dp, 0.5_dp, 0.5_dp]
-    call forces_3d(q, xs, vs, ws, rs, fs, ts, overlap)
+    call forces(q, xs, vs, ws, rs, fs, ts, overlap)
     call expect('periodic y: no wall force at y < r', maxval(abs(fs(:, 1))), 0.0_dp, 0.0_dp)
     call expect('periodic y: no wall force at y > B - r', maxval(abs(fs(:, 2))), 0.0_dp, 0.0_dp)
     call expect('periodic y: open x wall still pushes', fs(1, 3), fwall, 1.0e-9_dp)
@@ -255,7 +255,7 @@ contains
     x2(:, 2) = [0.999_dp, 0.2_dp]
     v2 = 0.0_dp
     w2 = 0.0_dp
-    call forces_2d(q, x2, v2, w2, r2, f2, t2, overlap)
+    call forces(q, x2, v2, w2, r2, f2, t2, overlap)
     call expect('2D periodic x: no wall force', maxval(abs(f2)), 0.0_dp, 0.0_dp)
   end subroutine check_periodic_walls
 end program test_contact

@@ -276,6 +276,26 @@ def tail_md(runs: Runs) -> list[str]:
     return parts
 
 
+def _example_panels(plt, runs: Runs, examples: list[str]) -> tuple:
+    """One panel per example, sharing y: (figure, axes, [(axis, example, its runs as
+    (data, meta, "on"/"off" rotations))])."""
+    fig, axes = plt.subplots(1, len(examples), figsize=(4.2 * len(examples), 3.8),
+                             squeeze=False, sharey=True)
+    panels = []
+    for ax, ex in zip(axes[0], examples, strict=True):
+        mine = [(d, meta(d)) for d in runs.values() if meta(d)["example"] == ex]
+        panels.append((ax, ex, [(d, m, "on" if m["rotations"] else "off") for d, m in mine]))
+    return fig, axes, panels
+
+
+def _save(plt, fig, axes, ylabel: str, path: Path) -> None:
+    axes[0][0].set_ylabel(ylabel)
+    axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
 def figures(runs: Runs, out: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -284,17 +304,12 @@ def figures(runs: Runs, out: Path) -> None:
     examples = sorted({meta(d)["example"] for d in runs.values()})
     styles = {True: "-", False: "--"}
     # displacement vs depth
-    fig, axes = plt.subplots(1, len(examples), figsize=(4.2 * len(examples), 3.8),
-                             squeeze=False, sharey=True)
-    for ax, ex in zip(axes[0], examples, strict=True):
-        for data in runs.values():
-            m = meta(data)
-            if m["example"] != ex:
-                continue
+    fig, axes, panels = _example_panels(plt, runs, examples)
+    for ax, ex, mine in panels:
+        for data, m, rot in mine:
             rows = [r for r in depth_profile(data, bin_edges(data["a_depth"]))
                     if r["n"] >= MIN_COUNT]
             mid = [0.5 * (r["depth_lo"] + r["depth_hi"]) for r in rows]
-            rot = "on" if m["rotations"] else "off"
             for col, colour in (("disp_max", "C0"), ("disp_p99", "C1"),
                                 ("disp_median", "C2")):
                 ax.semilogy(mid, [max(r[col], 1e-12) for r in rows],
@@ -311,23 +326,15 @@ def figures(runs: Runs, out: Path) -> None:
             ax.axhline(eps, color="0.7", lw=0.6)
         ax.set_title(f"{ex} {NAMES[ex]}")
         ax.set_xlabel("depth below top before placement (2 r_max)")
-    axes[0][0].set_ylabel("displacement over the stage (2 r_max)")
-    axes[0][-1].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "displacement_vs_depth.png", dpi=130)
-    plt.close(fig)
+    _save(plt, fig, axes, "displacement over the stage (2 r_max)",
+          out / "displacement_vs_depth.png")
     # force change vs depth
-    fig, axes = plt.subplots(1, len(examples), figsize=(4.2 * len(examples), 3.8),
-                             squeeze=False, sharey=True)
-    for ax, ex in zip(axes[0], examples, strict=True):
-        for data in runs.values():
-            m = meta(data)
-            if m["example"] != ex:
-                continue
+    fig, axes, panels = _example_panels(plt, runs, examples)
+    for ax, ex, mine in panels:
+        for data, m, rot in mine:
             rows = [r for r in force_change(data, bin_edges(data["b_depth"]))
                     if r["n"] >= MIN_COUNT]
             mid = np.array([0.5 * (r["depth_lo"] + r["depth_hi"]) for r in rows])
-            rot = "on" if m["rotations"] else "off"
             for col, colour in (("dF_max", "C0"), ("dF_p99", "C1"), ("dF_median", "C2"),
                                 ("F0_median", "C3")):
                 y = np.array([r[col] for r in rows])
@@ -336,11 +343,8 @@ def figures(runs: Runs, out: Path) -> None:
         ax.set_ylim(0.1, 200)
         ax.set_title(f"{ex} {NAMES[ex]}")
         ax.set_xlabel("depth of the contact (2 r_max)")
-    axes[0][0].set_ylabel("|F_end - F_start| / (m g); F0_median: F_start / (m g)")
-    axes[0][-1].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "force_change_vs_depth.png", dpi=130)
-    plt.close(fig)
+    _save(plt, fig, axes, "|F_end - F_start| / (m g); F0_median: F_start / (m g)",
+          out / "force_change_vs_depth.png")
     # remaining displacement vs KE ratio
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
     markers = {True: "o", False: "x"}
