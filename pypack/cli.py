@@ -417,13 +417,15 @@ def _after_interrupt(exc: BaseException) -> bool:
     """Whether ``exc`` was raised while a KeyboardInterrupt unwound: a signal that stopped
     an import half-way can leave the imported module's own clean-up failing (SciPy's
     ``ndimage`` raises NameError then). The signal is what happened."""
+    if isinstance(exc, OSError):           # a real I/O failure says more than the signal
+        return False
     seen: set[int] = set()
     link: BaseException | None = exc
     while link is not None and id(link) not in seen:
         if isinstance(link, KeyboardInterrupt):
             return True
         seen.add(id(link))
-        link = link.__cause__ or link.__context__
+        link = link.__cause__ or (None if link.__suppress_context__ else link.__context__)
     return False
 
 

@@ -14,6 +14,7 @@ import pypack
 import pypack.study
 from pypack import analysis
 from pypack.analysis.contacts import contacts_per_particle, touching_pairs, wall_touches
+from pypack.scene.sections import Domain
 
 # ---------------------------------------------------------------------------------------
 # Lattices and helpers
@@ -572,7 +573,7 @@ def test_input_errors() -> None:
 
 
 def periodic_domain(dim: int, length: float, width: float | None = None,
-                    height: float = 1.0) -> pypack.scene.Domain:
+                    height: float = 1.0) -> Domain:
     d: dict[str, object] = {"dimension": dim, "length": length, "height": height,
                             "periodic": True}
     if dim == 3:
@@ -735,7 +736,7 @@ def test_profiles_of_a_periodic_box() -> None:
 # ---------------------------------------------------------------------------------------
 
 
-def cylinder_domain(radius: float = 1.0, height: float = 1.0) -> pypack.scene.Domain:
+def cylinder_domain(radius: float = 1.0, height: float = 1.0) -> Domain:
     return pypack.Scene.from_dict({"domain": {"dimension": 3, "shape": "cylinder",
                                               "radius": radius, "height": height}}).domain
 

@@ -1,4 +1,4 @@
-"""Containers: the vertical cylinder and the periodic box (pypack.scene.Domain).
+"""Containers: the vertical cylinder and the periodic box (pypack.scene.sections.Domain).
 
 References are hand-built configurations, closed forms (cap volumes by numerical
 quadrature of the sphere's cross-sections), brute-force minimum-image distances, the same

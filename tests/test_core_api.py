@@ -11,6 +11,7 @@ import pytest
 from faults import terminal_sigint
 
 from pypack import _core
+from pypack.errors import ParameterError
 from pypack.native.settle import (
     INTEGER_PARAMETERS,
     REAL_PARAMETERS,
@@ -80,13 +81,17 @@ def test_parameter_arrays_are_filled_by_name_and_refuse_missing_or_unknown_names
     assert rpar[slots.real["young"]] == 1e8 and rpar[slots.real["dt"]] == 1e-5
     np.testing.assert_array_equal(rpar[slots.real["box"]], [1.0, 0.0, 0.0])
     assert ipar[slots.integer["nsteps"]] == 10 and ipar.dtype == np.intc
-    with pytest.raises(ValueError, match=r"missing \['young'\], unknown \['yuong'\]"):
+    with pytest.raises(ParameterError, match=r"missing \['young'\], unknown \['yuong'\]"):
         parameter_arrays({k: v for k, v in real.items() if k != "young"} | {"yuong": 1e8},
                          integer)
-    with pytest.raises(ValueError, match=r"missing \['nsteps'\]"):
+    with pytest.raises(ParameterError, match=r"missing \['nsteps'\]"):
         parameter_arrays(real, {k: v for k, v in integer.items() if k != "nsteps"})
-    with pytest.raises(ValueError, match="box takes 3 values, got 2"):
+    with pytest.raises(ParameterError, match="box takes 3 values, got 2"):
         parameter_arrays(real | {"box": [1.0, 0.0]}, integer)
+    with pytest.raises(ParameterError, match="nsteps must be an integer >= "):
+        parameter_arrays(real, integer | {"nsteps": 2.5})
+    with pytest.raises(ParameterError, match=f"nsteps must be an integer <= {2**31 - 1}"):
+        parameter_arrays(real, integer | {"nsteps": 2**31})
 
 
 def _settle_parameters(integrator: int) -> tuple[dict, dict]:

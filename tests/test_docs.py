@@ -1,4 +1,4 @@
-"""docs/: the scene key reference is the one generated from pypack/scene.py, and the
+"""docs/: the scene key reference is the one generated from pypack/scene/sections.py, and the
 model description has the sections that the code cites."""
 
 from __future__ import annotations
@@ -52,7 +52,8 @@ def test_every_field_of_every_section_appears():
 def test_every_field_has_a_meaning():
     for cls in all_sections():
         for f in dataclasses.fields(cls):
-            assert f.metadata.get("doc"), f"{cls._name}.{f.name} has no doc= in pypack/scene.py"
+            assert f.metadata.get("doc"), \
+                f"{cls._name}.{f.name} has no doc= in pypack/scene/sections.py"
 
 
 def test_main_writes_and_checks(tmp_path, capsys):

@@ -222,7 +222,7 @@ def test_a_given_speed_is_the_estimates_and_a_bad_one_is_named(cache: Path) -> N
     assert est.speed_measured and est.speed == 2.0e6
     assert est.time_s == pytest.approx(est.particle_steps / 2.0e6)
     for bad in (0.0, -1.0, math.nan, math.inf, "fast"):
-        with pytest.raises(ParameterError, match=r"^speed must be a number > 0"):
+        with pytest.raises(ParameterError, match=r"^speed must be a finite number > 0"):
             E.estimate(s, speed=bad)
 
 

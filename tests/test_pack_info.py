@@ -134,3 +134,12 @@ def test_a_pack_made_with_a_dict_gets_a_record() -> None:
     bare = pypack.Pack(scene, np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), None,
                        np.zeros(0, dtype=np.int64), 0.0)
     assert bare.info == {} and len(bare.info) == 0
+
+
+def test_the_info_copies_into_a_plain_dict_as_it_did_when_it_was_one() -> None:
+    info = PackInfo.from_mapping({"n_particles": 3, "seed": 1, "spawn_key": [0, 2]})
+    copied = info.copy()
+    assert type(copied) is dict and copied == {"n_particles": 3, "seed": 1, "spawn_key": [0, 2]}
+    merged = info | {"note": "x"}
+    assert type(merged) is dict and merged["note"] == "x" and merged["n_particles"] == 3
+    assert json.loads(json.dumps(info.to_dict())) == copied

@@ -265,3 +265,26 @@ def test_an_import_broken_by_the_interrupt_is_reported_as_the_interrupt(tmp_path
     monkeypatch.setattr(cli_module, "_cmd_study", plain_bug)
     with pytest.raises(NameError, match="a bug"):
         cli_module.main(["study", str(study), "-o", str(tmp_path / "s.nc")])
+
+
+def test_only_what_an_interrupt_caused_counts_as_one():
+    """The chain rule of the command line: an exception whose context is a
+    KeyboardInterrupt is the interrupt, unless its context was suppressed (raise ... from
+    None) or it is an I/O failure (which says more than the signal)."""
+    from pypack.cli import _after_interrupt
+
+    def raised(inner: BaseException, outer: BaseException, suppress: bool = False):
+        try:
+            try:
+                raise inner
+            except BaseException:
+                if suppress:
+                    raise outer from None
+                raise outer  # noqa: B904 - the implicit context is what is tested
+        except BaseException as exc:      # noqa: BLE001 - the chain is what is tested
+            return exc
+
+    assert _after_interrupt(raised(KeyboardInterrupt(), NameError("x")))
+    assert not _after_interrupt(raised(KeyboardInterrupt(), NameError("x"), suppress=True))
+    assert not _after_interrupt(raised(KeyboardInterrupt(), OSError(28, "No space left")))
+    assert not _after_interrupt(raised(ValueError(), NameError("x")))

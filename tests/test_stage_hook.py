@@ -181,16 +181,16 @@ def test_an_exception_in_the_hook_propagates_and_nothing_is_written(tmp_path) ->
         if state.stage == 1:
             raise error
 
+    before = pypack.generate(scene, seed=3)          # made before the failing run
     out = tmp_path / "pack.nc"
     with pytest.raises(Refused) as caught:
         pypack.generate(scene, seed=3, on_stage=refuse).to_netcdf(out)
     assert caught.value is error
     assert seen == [0, 1]
     assert list(tmp_path.iterdir()) == []
-    # nothing of the stopped run is left over: the next run is the run without a hook
+    # nothing of the stopped run is left over: the next run is the one made before it
     again = pypack.generate(scene, seed=3)
-    clean = pypack.generate(scene, seed=3)
-    np.testing.assert_array_equal(again.positions, clean.positions)
+    np.testing.assert_array_equal(again.positions, before.positions)
 
 
 def test_should_stop_is_asked_after_the_hook() -> None:

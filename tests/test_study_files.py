@@ -4,6 +4,7 @@ parser's traceback; a study builds its cell scenes once."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -92,5 +93,38 @@ def test_simulate_takes_the_runs_step(tmp_path: Path) -> None:
     c = pypack.simulate(x, v, r, scene, 0.05, dt=dt / 2)
     assert c.info["steps"] == round(0.05 / (dt / 2)) and c.info["dt"] == dt / 2
     for bad in (0.0, -dt, float("nan"), float("inf")):
-        with pytest.raises(ParameterError, match=r"^dt"):
+        with pytest.raises(ParameterError, match=r"^dt must be a finite number > 0 s, got "):
             pypack.simulate(x, v, r, scene, 0.05, dt=bad)
+
+
+def test_generate_takes_the_checked_estimate_of_its_own_run_only() -> None:
+    """generate(cost=) runs without checking the cost again, at the estimate's step; an
+    Estimate of another scene (other step or dimension) or thread count is refused."""
+    from pypack.packing.estimate import ConfirmationRequired, estimate
+
+    scene = small_scene(2)
+    est = estimate(scene)
+    a = pypack.generate(scene, 0, cost=est)
+    b = pypack.generate(scene, 0)
+    assert np.array_equal(a.positions, b.positions) and a.info.dt == est.dt
+    other = scene.replace(**{"dynamics.dt": est.dt / 2})
+    for wrong in (estimate(other), estimate(small_scene(3)), estimate(scene, 2), "estimate"):
+        with pytest.raises(ParameterError, match=r"^cost must be the Estimate of this run"):
+            pypack.generate(scene, 0, cost=wrong)
+    # the caller's checked estimate stands for the guard: a long one is not asked again
+    long = dataclasses.replace(est, time_s=10 * 3600.0)
+    with pytest.raises(ConfirmationRequired):
+        from pypack.packing.estimate import check_cost
+        check_cost(long)
+    assert pypack.generate(scene, 0, cost=long).info.n_particles == a.info.n_particles
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), True, "1e-4"])
+def test_estimate_names_a_bad_step_or_speed(bad: object) -> None:
+    from pypack.packing.estimate import estimate
+
+    with pytest.raises(ParameterError, match=r"^dt must be a finite number > 0 s, got "):
+        estimate(small_scene(2), dt=bad)
+    with pytest.raises(ParameterError, match=r"^speed must be a finite number > 0"):
+        estimate(small_scene(2), speed=bad)
+    assert estimate(small_scene(2), np.int64(2), speed=np.float64(2e6)).threads == 2

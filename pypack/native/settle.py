@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import math
+import numbers
 import signal
 import threading
 import time
@@ -82,7 +84,7 @@ def parameter_arrays(real: Mapping[str, Any], integer: Mapping[str, int]
     slots = parameter_slots()
     for given, wanted, kind in ((real, slots.real, "real"), (integer, slots.integer, "integer")):
         if set(given) != set(wanted):
-            raise ValueError(f"settle's {kind} parameters: missing "
+            raise ParameterError(f"settle's {kind} parameters: missing "
                              f"{sorted(set(wanted) - set(given))}, unknown "
                              f"{sorted(set(given) - set(wanted))}")
     rpar = np.zeros(slots.n_real)
@@ -90,12 +92,16 @@ def parameter_arrays(real: Mapping[str, Any], integer: Mapping[str, int]
         where = slots.real[name]
         values = np.asarray(value, dtype=np.float64).reshape(-1)
         if values.size != where.stop - where.start:
-            raise ValueError(f"settle's parameter {name} takes {where.stop - where.start} "
+            raise ParameterError(f"settle's parameter {name} takes {where.stop - where.start} "
                              f"values, got {values.size}")
         rpar[where] = values
     ipar = np.zeros(slots.n_int, dtype=np.intc)
     for name, value in integer.items():
-        ipar[slots.integer[name]] = value
+        number = _integer(value, f"settle's parameter {name}", -INT32_MAX)
+        if number > INT32_MAX:
+            raise ParameterError(f"settle's parameter {name} must be an integer <= "
+                                 f"{INT32_MAX}, got {value!r}")
+        ipar[slots.integer[name]] = number
     return rpar, ipar
 
 
@@ -212,9 +218,11 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
         raise ParameterError(f"held must be a boolean array of shape ({n},), got "
                              f"{hold.dtype} {hold.shape}")
     n_held = int(np.count_nonzero(hold))
-    dt = time_step(scene) if dt is None else _finite_real(dt, "dt (s)", 0.0)
-    if dt <= 0.0:
-        raise ParameterError(f"dt must be > 0 s, got {dt!r}")
+    if dt is None:
+        dt = time_step(scene)
+    elif not (isinstance(dt, numbers.Real) and not isinstance(dt, bool)
+              and math.isfinite(dt) and dt > 0.0):
+        raise ParameterError(f"dt must be a finite number > 0 s, got {dt!r}")
     nsteps = int(round(duration / dt))
     if nsteps > INT32_MAX:
         raise ParameterError(

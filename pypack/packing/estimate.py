@@ -21,12 +21,15 @@ the layers within its depth. Stages that end early are not foreseen.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import psutil
 
 from ..errors import ConfirmationRequired, ParameterError
+from ..native.convert import _integer
 from ..scene.container import Scene
 from ..scene.physics import time_step
 from ..scene.sections import Particles
@@ -263,6 +266,12 @@ def _zone_layers(scene: Scene) -> int:
     return 2 + math.ceil(depth * 2.0 * scene.particles.r_max / settled)
 
 
+def _positive(value: Any) -> bool:
+    """A finite real number > 0 (NumPy's too; not a bool)."""
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and math.isfinite(value) and value > 0.0)
+
+
 def estimate(scene: Scene, threads: int = 1, *, speed: float | None = None,
              dt: float | None = None) -> Estimate:
     """The cost of one pack of ``scene``, estimated from the scene alone (nothing is run).
@@ -285,12 +294,12 @@ def estimate(scene: Scene, threads: int = 1, *, speed: float | None = None,
     -------
     Estimate
     """
-    if not isinstance(threads, int) or threads < 1:
-        raise ParameterError(f"threads must be an integer >= 1, got {threads!r}")
-    if speed is not None and not (isinstance(speed, int | float) and math.isfinite(speed)
-                                  and speed > 0.0):
-        raise ParameterError(f"speed must be a number > 0 (particle-steps per second), "
-                             f"got {speed!r}")
+    threads = _integer(threads, "threads", 1)
+    if speed is not None and not _positive(speed):
+        raise ParameterError(f"speed must be a finite number > 0 (particle-steps per "
+                             f"second), got {speed!r}")
+    if dt is not None and not _positive(dt):
+        raise ParameterError(f"dt must be a finite number > 0 s, got {dt!r}")
     dim = scene.domain.dimension
     if dt is None:
         dt = time_step(scene)
@@ -410,4 +419,7 @@ def check_cost(estimates: Estimate | Sequence[Estimate], *, packs: int = 1, work
         raise ConfirmationRequired(
             f"this run is long: {what}, above the {format_seconds(CONFIRM_SECONDS)} that "
             "needs confirmation; pass yes=True (--yes on the command line) to run it, or "
-            "make it cheaper (Scene.fast(), a smaller domain, fewer packs, more workers)")
+            "make it cheaper (Scene.fast(), a smaller domain, fewer packs, more workers)"
+            + ("" if all(e.speed_measured for e in ests) else
+               "; the time is at the floor speed: pass this build's measured speed, "
+               "speed=pypack.bench.speed.measured_speed(dimension, threads)"))

@@ -190,10 +190,12 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     state = rng_state(seed)
     placer = LayerPlacer(scene, seed if isinstance(seed, np.random.SeedSequence)
                          else np.random.SeedSequence(seed))
-    if cost is not None and not (isinstance(cost, Estimate) and cost.threads == threads):
-        raise ParameterError(f"cost must be the Estimate of this run (threads = {threads}), "
-                             f"got {cost!r}")
-    dt = time_step(scene) if cost is None else cost.dt       # the run's one step
+    dt = time_step(scene)                       # the run's one step, passed to each stage
+    if cost is not None and not (isinstance(cost, Estimate) and cost.threads == threads
+                                 and cost.dimension == dim and cost.dt == dt):
+        raise ParameterError(
+            f"cost must be the Estimate of this run (this scene, threads = {threads}: "
+            f"dimension {dim}, dt = {dt:.6g} s), got {cost!r}")
     check_load(scene)
     check_step(scene, dt)
     extra = max(0.0, scene.dynamics.final_settle_time - scene.dynamics.settle_time)

@@ -134,6 +134,13 @@ class PackInfo(Mapping[str, Any]):
         """A copy with some entries changed (:func:`dataclasses.replace`)."""
         return dataclasses.replace(self, **changes)
 
+    def copy(self) -> dict[str, Any]:
+        """A plain dict of the entries, as ``dict.copy`` gave when the info was one."""
+        return self.to_dict()
+
+    def __or__(self, other: Mapping[str, Any]) -> dict[str, Any]:
+        return self.to_dict() | dict(other)
+
     def __getitem__(self, key: str) -> Any:
         if key in _INFO_KEYS:
             value = getattr(self, key)

@@ -26,7 +26,7 @@ COMMAND = "python -m pypack.scene.reference docs/scene.md"
 INTRO = f"""\
 # Scene keys
 
-<!-- Generated from pypack/scene.py by `{COMMAND}`; do not edit by hand. -->
+<!-- Generated from pypack/scene/sections.py by `{COMMAND}`; do not edit by hand. -->
 
 A scene is a TOML file in SI units with the tables below (`pypack.Scene.from_toml`).
 Every key is optional except `domain.dimension`, `domain.length` and `domain.height`
@@ -37,7 +37,7 @@ raises `pypack.ParameterError` naming the dotted key and the allowed range or ke
 dotted keys of the first column are also what `Scene.replace(**{{"dynamics.rotations":
 False}})` and the sweeps of a study take; a change of `particles.distribution` there
 drops the base's keys of the old law that the new law does not take
-(`pypack.scene.apply_changes`). In the ranges, `[` and `]` include the bound, `(` and
+(`pypack.scene.fields.apply_changes`). In the ranges, `[` and `]` include the bound, `(` and
 `)` exclude it."""
 
 
@@ -147,7 +147,7 @@ def scene_reference() -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m pypack.scene.reference",
-        description="Write the scene key reference (markdown) generated from pypack/scene.py.")
+        description="Write the scene key reference (markdown) generated from pypack/scene/sections.py.")
     parser.add_argument("path", nargs="?", help="output file, e.g. docs/scene.md "
                                                 "(default: print it)")
     parser.add_argument("--check", action="store_true",

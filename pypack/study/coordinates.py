@@ -59,7 +59,7 @@ def coordinates(sweeps: Sequence[Sweep], packs: int) -> dict[str, Any]:
 
 
 def check_storable(sweeps: Sequence[Sweep], packs: int = 1) -> None:
-    """Encode a study's coordinates and cell scenes as the ensemble will store them
+    """Encode a study's coordinates as the ensemble will store them
     (xarray's CF encoding, in memory: no file, no netCDF call), so that a value that
     cannot be stored is refused before the first pack runs (ParameterError naming the
     sweep)."""

@@ -1,6 +1,5 @@
-"""The ensemble of a study: the per-pack structure measures, the combination of the part
-files into one dataset (its schema is in docs/files.md), and readers
-of that dataset."""
+"""The ensemble of a study: the combination of the part files into one dataset (its
+schema is in docs/files.md), and readers of that dataset."""
 
 from __future__ import annotations
 
@@ -56,7 +55,7 @@ def combine(study: Study, tasks: list[Task], *,
         if t.scene_toml != expected:
             raise PypackError(f"the task of part {t.part} is not of the scene of its cell "
                               f"({study.where(cell.labels)}) as the study now builds it; "
-                              "plan the tasks again from the study (pypack.study.plan)")
+                              "plan the tasks again from the study (pypack.study.plan.plan)")
         if part.attrs.get("scene_toml") != expected:
             raise PypackError(f"part {t.part} does not hold a pack of the scene of its cell "
                               f"({study.where(cell.labels)}); it cannot be combined: "

@@ -225,7 +225,7 @@ def run_packs(scene: pypack.Scene, settings: dict[str, dict[str, Any]],
                 continue
             c0, w0 = time.process_time(), time.perf_counter()
             try:
-                p = pypack.generate(sc, seed)
+                p = pypack.generate(sc, seed, yes=True)
             except pypack.PypackError as exc:
                 results[name].append({"seed": seed, "error": type(exc).__name__})
                 continue

@@ -76,7 +76,7 @@ def run(seeds: int, out: Path) -> None:
     for seed in range(seeds):                       # interleaved: load hits all cases
         for name, scene in scenes.items():
             load_before = os.getloadavg()[0]
-            pack = pypack.generate(scene, seed=seed)
+            pack = pypack.generate(scene, seed=seed, yes=True)   # a measurement: run it
             r = pack.radii
             d_ks, p_ks = ks_distance(r, law)
             placed = law.mass_passing(r)

@@ -66,7 +66,7 @@ class Run:
         row = dict.fromkeys(("phi", "n", "layers", "overlap", "settled", "z", "message"), "")
         row.update(section=section, case=case, expected=expected, note=note)
         try:
-            pack = pypack.generate(scene() if callable(scene) else scene, seed)
+            pack = pypack.generate(scene() if callable(scene) else scene, seed, yes=True)
             chk = check_pack(pack)
             row.update(outcome="pack", pack=pack, phi=f"{pack.phi:.3f}",
                        n=pack.info["n_particles"], layers=pack.info["n_layers"],
@@ -210,7 +210,7 @@ def stable_steps(run: Run, out: Path) -> list[str]:
                         f"16 contact phases, <e^2> <= 1.01 | {found} | energy grows per "
                         "collision |")
     base = run.scene("small")                   # settled 0.5 s more with xi = 0.5
-    p = pypack.generate(base, 3)
+    p = pypack.generate(base, 3, yes=True)
     st = pypack.simulate(p.positions, p.velocities, p.radii,
                          base.replace(**{"material.damping": 0.5}), 0.5, spins=p.spins)
     bed = pypack.Pack(base, st.positions, p.radii, st.velocities, st.spins, p.layer, p.phi)
@@ -344,7 +344,7 @@ def wrong_input(run: Run) -> None:
     def gen(key: str, value: Any) -> Callable[[], Any]:
         data = copy.deepcopy(small)
         set_dotted(data, key, value)
-        return lambda: pypack.generate(pypack.Scene.from_dict(data), 0)
+        return lambda: pypack.generate(pypack.Scene.from_dict(data), 0, yes=True)
 
     for group, values, tail in (("non_finite", (math.nan, math.inf), ""),
                                 ("non_positive", (0.0, -0.01), " (empty / negative)")):
