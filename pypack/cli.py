@@ -48,6 +48,19 @@ def _integer(low: int, what: str = "") -> Callable[[str], int]:
     return parse
 
 
+def _threads(text: str) -> int | str:
+    """An argparse type: an integer >= 1, or "auto" (the cores free now)."""
+    if text == "auto":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be an integer >= 1 or "auto", got {text!r}')
+    return value
+
+
 def _cmd_pack(args: argparse.Namespace) -> int:
     from .files.durable import OutputError, check_output, same_file
     from .files.schema import pack_size_bound
@@ -84,6 +97,11 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
     from .packing.estimate import check_cost, estimate
     from .packing.generate import generate
 
+    if args.threads == "auto":       # decided once, from the cores free now
+        from .native.threads import resolve_threads
+
+        args.threads = resolve_threads("auto")
+        print(f"threads: auto -> {args.threads} (the cores free now)", flush=True)
     est = estimate(scene, args.threads)
     if needs_speed([est]):            # measured once per build, then stored
         est = estimate(scene, args.threads,
@@ -276,8 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fast", action="store_true",
                    help="Scene.fast(): 0.5 s settling per layer, skin 0.4 r_max, "
                         "dt = t_c/3.2 (docs/performance.md, \"Scene.fast() re-derived\")")
-    p.add_argument("--threads", type=positive, default=1,
-                   help="OpenMP threads, >= 1 (default 1)")
+    p.add_argument("--threads", type=_threads, default=1,
+                   help='OpenMP threads, >= 1, or "auto": the cores free now (default 1)')
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.add_argument("--yes", action="store_true",
                    help="run even if the estimate is above an hour")

@@ -82,7 +82,7 @@ def made(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (["pack", "scene.toml", "--seed", "1.5"],
      "argument --seed: seeds are integers >= 0, got '1.5'"),
     (["pack", "scene.toml", "--threads", "0"],
-     "argument --threads: must be an integer >= 1, got '0'"),
+     "argument --threads: must be an integer >= 1 or \"auto\", got '0'"),
     (["study", "study.toml", "-o", "s.nc", "--workers", "0"],
      "argument --workers: must be an integer >= 1, got '0'"),
     (["study", "study.toml", "-o", "s.nc", "--threads", "-2"],

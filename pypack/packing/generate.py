@@ -19,6 +19,7 @@ from ..analysis.density import max_height, packing_density, surface_height
 from ..errors import ParameterError, PypackError, RunInterrupted, UnsettledPackWarning
 from ..native.rsa import rng_state
 from ..native.settle import simulate
+from ..native.threads import resolve_threads
 from ..scene.container import Scene
 from ..scene.physics import check_load, check_step, masses, time_step
 from .active_zone import stage_split
@@ -116,7 +117,7 @@ def check_seed(seed: Any) -> None:
 
 
 def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: bool = False,
-             *, threads: int = 1, max_layers: int | None = None,
+             *, threads: int | str = 1, max_layers: int | None = None,
              should_stop: Callable[[], bool] | None = None, yes: bool = False,
              speed: float | None = None, cost: Estimate | None = None,
              on_stage: Callable[[StageState], None] | None = None) -> Pack:
@@ -135,8 +136,10 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         (:func:`check_seed`); the same seed gives the same pack on the same build.
     progress : bool
         Show a progress bar (layers, height, simulated time) when stderr is a terminal.
-    threads : int
-        OpenMP threads of the settling stages.
+    threads : int or "auto"
+        OpenMP threads of the settling stages; ``"auto"``: the cores free when the run
+        starts (:func:`pypack.native.threads.free_cores`), recorded in ``info.threads``.
+        The same seed and thread count give the same pack.
     max_layers : int, optional
         Safety bound on the number of layers (default :func:`default_max_layers`: four
         times the number a layer of density phi0 that never compacts would need, plus
@@ -183,6 +186,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         When the estimated wall time is above an hour and ``yes`` is false.
     """
     check_seed(seed)
+    threads = resolve_threads(threads)
     dim = scene.domain.dimension
     h0, hd = scene.layers.thickness, scene.domain.height
     if max_layers is None:
