@@ -13,12 +13,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import psutil
 import xarray as xr
 
 from ..errors import ParameterError, PypackError, RunInterrupted
 from ..files.durable import remove_stale_temps, write_dataset
 from ..files.schema import open_pypack_dataset
+from ..native.threads import usable_cores as available_cores
 from .dask_executor import SchedulerLost, run_dask
 from .ensemble import combine
 from .executors import Outcome, Stop, Task, interrupts, run_pool, run_serial
@@ -32,14 +32,6 @@ def _progress(total: int, initial: int) -> Any:
         return None
     from tqdm import tqdm
     return tqdm(total=total, initial=initial, unit="pack", desc="study", file=sys.stderr)
-
-
-def available_cores() -> int:
-    """Cores this process may run on (its CPU affinity where the system has one)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return psutil.cpu_count() or 1
 
 
 def _names(tasks: list[Task], limit: int = 6) -> str:
