@@ -10,6 +10,7 @@ process": 2 threads took 3.6x the time of 1 with the default spinning, 1.1x pass
 
 from __future__ import annotations
 
+import numbers
 import os
 from typing import Any
 
@@ -29,26 +30,25 @@ def set_wait_policy() -> None:
         os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
 
 
-def usable_cores() -> int:
-    """Cores this process may run on (its CPU affinity where the system has one)."""
+def _cpu_set() -> list[int]:
+    """The cores this process may run on (its CPU affinity where the system has one)."""
     try:
-        return len(os.sched_getaffinity(0))
+        return sorted(os.sched_getaffinity(0))
     except AttributeError:
-        return os.cpu_count() or 1
+        return list(range(os.cpu_count() or 1))
+
+
+def usable_cores() -> int:
+    """How many cores this process may run on."""
+    return len(_cpu_set())
 
 
 def free_cores(sample_seconds: float = SAMPLE_SECONDS) -> int:
     """The cores of this process's CPU set that are free now (at least 1)."""
     import psutil
 
-    usable = usable_cores()
-    try:
-        cores = sorted(os.sched_getaffinity(0))
-    except AttributeError:
-        cores = list(range(usable))
     busy = psutil.cpu_percent(interval=sample_seconds, percpu=True)
-    free = sum(1 for c in cores if c < len(busy) and busy[c] < 100.0 * FREE_BELOW)
-    return max(1, min(usable, free))
+    return max(1, sum(1 for c in _cpu_set() if c < len(busy) and busy[c] < 100.0 * FREE_BELOW))
 
 
 def resolve_threads(threads: Any) -> int:
@@ -61,8 +61,6 @@ def resolve_threads(threads: Any) -> int:
     """
     if threads == "auto" and isinstance(threads, str):
         return free_cores()
-    import numbers
-
     if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1:
         raise ParameterError(f'threads must be an integer >= 1 or "auto", got {threads!r}')
     return int(threads)
