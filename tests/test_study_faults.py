@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shlex
 import signal
 import subprocess
@@ -372,29 +373,46 @@ def pool_workers() -> list[psutil.Process]:
             if "--multiprocessing-fork" in " ".join(p.cmdline())]
 
 
+#: Attempts at a SIGKILL that lands inside a pack (see test_killed_local_worker).
+KILL_ATTEMPTS = 4
+
+
 @pytest.mark.parametrize("retries", [2, 0])
 def test_killed_local_worker(tmp_path, long_study, retries):
     """SIGKILL of a pool worker mid-pack: the pack runs again on a new worker (retries =
     2), or (retries = 0) counts as failed while the rest of the study finishes (and is
-    kept for --resume)."""
+    kept for --resume).
+
+    The kill goes to a worker that was using the CPU, but it can still land in the
+    instant between sending one pack and receiving the next: then no pack was running,
+    the study must finish whole with every pack equal to the reference, and the test
+    tries again on a new output."""
     study, reference = long_study
-    out = tmp_path / "out.nc"
-    thread, killed = killer(pool_workers, lambda: n_parts(out) >= 1)
-    messages: list[str] = []
-    if retries:
-        same_packs(run_study(study, out, workers=2, retries=retries, log=messages.append),
-                   reference)
-        assert any("died (killed by SIGKILL); running it again (retry 1 of 2)" in m
-                   for m in messages), messages
+    for attempt in range(KILL_ATTEMPTS):
+        out = tmp_path / f"out{attempt}.nc"
+        thread, killed = killer(pool_workers, lambda out=out: n_parts(out) >= 1)
+        messages: list[str] = []
+        try:
+            result = run_study(study, out, workers=2, retries=retries, log=messages.append)
+        except PypackError as error:
+            assert retries == 0, error
+            assert re.search(rf"1 of {N_LONG} packs failed \({N_LONG - 1} finished packs "
+                             r"are kept.*worker process died \(killed by SIGKILL\) 1 time",
+                             str(error), re.S), error
+            assert n_parts(out) == N_LONG - 1
+            break
+        finally:
+            thread.join(timeout=TIMEOUT)
+            assert len(killed) == 1
+        same_packs(result, reference)
+        if any("died (killed by SIGKILL); running it again (retry 1 of 2)" in m
+               for m in messages):
+            assert retries == 2
+            break
+        # The kill landed between two packs: nothing ran again and nothing was lost.
+        assert not any("died" in m for m in messages), messages
     else:
-        with pytest.raises(PypackError, match=rf"1 of {N_LONG} packs failed \({N_LONG - 1} "
-                                              r"finished packs are "
-                                              r"kept.*worker process died \(killed by "
-                                              r"SIGKILL\) 1 time"):
-            run_study(study, out, workers=2, retries=0, log=messages.append)
-        assert n_parts(out) == N_LONG - 1
-    thread.join(timeout=TIMEOUT)
-    assert len(killed) == 1
+        pytest.fail(f"none of {KILL_ATTEMPTS} kills landed inside a pack")
 
 
 # --- a Dask cluster of real processes --------------------------------------------------
