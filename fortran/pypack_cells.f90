@@ -8,7 +8,8 @@ module pypack_cells
   use pypack_kinds, only: dp, status_ok, status_invalid_input
   implicit none (type, external)
   private
-  public :: cell_grid, neighbour_list, grid_build, neighbour_list_build, min_image
+  public :: cell_grid, neighbour_list, grid_build, neighbour_list_build, neighbour_rows, &
+            min_image
 
   type :: cell_grid
     integer :: ncell(3) = 1               !< cells per axis (1 along unused axes)
@@ -147,13 +148,8 @@ contains
     real(dp), intent(in) :: x(:, :), r(:)
     real(dp), intent(in) :: cutoff, skin
     integer, intent(in), optional :: rows
-    integer :: nd, n, i, j, k, c, cx(3), ox(3), o1, o2, o3, lo3(3), hi3(3), nb, cell, count, &
-               cc(3), nrows
-    real(dp) :: reach, d2, dx(size(x, 1)), inv_period(size(x, 1))
-    logical :: periodic
-    integer, allocatable :: grown(:)
+    integer :: n, nrows, count
 
-    nd = size(x, 1)
     n = size(x, 2)
     nrows = n
     if (present(rows)) nrows = min(n, max(0, rows))
@@ -162,62 +158,82 @@ contains
     end if
     if (.not. allocated(nl%start)) allocate(nl%start(n + 1))
     if (.not. allocated(nl%items)) allocate(nl%items(max(16, 8 * n)))
+    count = 0
+    call neighbour_rows(grid, x, r, cutoff, skin, 1, nrows, nl%start, nl%items, count)
+    nl%start(nrows + 1:n + 1) = count + 1   ! held particles' rows are empty
+    nl%npairs = count
+  end subroutine neighbour_list_build
 
+  !> The partners j > i of the rows i = first..last, appended to items(count+1:) (grown
+  !> when full); start(i) is where row i begins in items. Rows in disjoint ranges can be
+  !> built at once, each into its own items, and concatenated (the threads of settle).
+  subroutine neighbour_rows(grid, x, r, cutoff, skin, first, last, start, items, count)
+    type(cell_grid), intent(in) :: grid
+    real(dp), intent(in) :: x(:, :), r(:)
+    real(dp), intent(in) :: cutoff, skin
+    integer, intent(in) :: first, last
+    integer, intent(inout) :: start(:)
+    integer, allocatable, intent(inout) :: items(:)
+    integer, intent(inout) :: count
+    integer :: nd, i, j, k, c, cx(3), o1, o2, o3, lo3(3), hi3(3), nb, cell, cc(3), ncell(3)
+    real(dp) :: reach, d2, dx(size(x, 1)), inv_period(size(x, 1)), period(3)
+    logical :: periodic
+    integer, allocatable :: grown(:)
+
+    nd = size(x, 1)
+    if (.not. allocated(items)) allocate(items(max(16, 8 * max(0, last - first + 1))))
     lo3 = 0
     hi3 = 0
     lo3(1:nd) = -1
     hi3(1:nd) = 1
+    ncell = grid%ncell
+    period = grid%period
     ! A periodic axis of one or two cells: each distinct neighbour cell once.
-    where (grid%period(1:nd) > 0.0_dp .and. grid%ncell(1:nd) == 2) lo3(1:nd) = 0
-    where (grid%period(1:nd) > 0.0_dp .and. grid%ncell(1:nd) == 1)
+    where (period(1:nd) > 0.0_dp .and. ncell(1:nd) == 2) lo3(1:nd) = 0
+    where (period(1:nd) > 0.0_dp .and. ncell(1:nd) == 1)
       lo3(1:nd) = 0
       hi3(1:nd) = 0
     end where
-    periodic = any(grid%period(1:nd) > 0.0_dp)
+    periodic = any(period(1:nd) > 0.0_dp)
     inv_period = 0.0_dp
-    where (grid%period(1:nd) > 0.0_dp) inv_period = 1.0_dp / grid%period(1:nd)
-    count = 0
+    where (period(1:nd) > 0.0_dp) inv_period = 1.0_dp / period(1:nd)
     cx = 0
-    do i = 1, n
-      nl%start(i) = count + 1
-      if (i > nrows) cycle          ! a held particle's row: no pairs among held ones
+    do i = first, last
+      start(i) = count + 1
       c = grid%cell_of(i)
       do k = 1, nd
-        cx(k) = mod(c, grid%ncell(k))
-        c = c / grid%ncell(k)
+        cx(k) = mod(c, ncell(k))
+        c = c / ncell(k)
       end do
       do o3 = lo3(3), hi3(3)
         do o2 = lo3(2), hi3(2)
           do o1 = lo3(1), hi3(1)
-            ox = [o1, o2, o3]
-            cc = cx + ox
-            where (grid%period > 0.0_dp) cc = modulo(cc, grid%ncell)
-            if (any(cc(1:nd) < 0 .or. cc(1:nd) >= grid%ncell(1:nd))) cycle
+            cc = cx + [o1, o2, o3]
+            where (period > 0.0_dp) cc = modulo(cc, ncell)
+            if (any(cc(1:nd) < 0 .or. cc(1:nd) >= ncell(1:nd))) cycle
             cell = 0
             do k = nd, 1, -1
-              cell = cell * grid%ncell(k) + cc(k)
+              cell = cell * ncell(k) + cc(k)
             end do
             do nb = grid%start(cell + 1), grid%start(cell + 2) - 1
               j = grid%items(nb)
               if (j <= i) cycle
               reach = max(r(i) + r(j), cutoff) + skin
               dx = x(:, j) - x(:, i)
-              if (periodic) dx = dx - grid%period(1:nd) * anint(dx * inv_period)
+              if (periodic) dx = dx - period(1:nd) * anint(dx * inv_period)
               d2 = sum(dx**2)
               if (d2 >= reach * reach) cycle
-              if (count == size(nl%items)) then
-                allocate(grown(2 * size(nl%items)))
-                grown(1:count) = nl%items(1:count)
-                call move_alloc(grown, nl%items)
+              if (count == size(items)) then
+                allocate(grown(2 * size(items)))
+                grown(1:count) = items(1:count)
+                call move_alloc(grown, items)
               end if
               count = count + 1
-              nl%items(count) = j
+              items(count) = j
             end do
           end do
         end do
       end do
     end do
-    nl%start(n + 1) = count + 1
-    nl%npairs = count
-  end subroutine neighbour_list_build
+  end subroutine neighbour_rows
 end module pypack_cells

@@ -11,6 +11,11 @@
   !> they act as contact partners of the moving ones with their given position and
   !> velocity (the caller passes them at rest), and cost no integration, no gravity, no
   !> walls and no pairs among themselves.
+  !> With p%nthreads > 1 the whole stage is one parallel region (docs/architecture.md,
+  !> "The time loop on threads"): each thread owns a block of particles (thread_block),
+  !> and a step costs two barriers, one after the forces and one after the update; the
+  !> list build, the samples and the progress call add theirs only on the steps that do
+  !> them. With one thread the region is inactive and the arithmetic is the serial one.
   subroutine settle(p, n, x, v, w, r, nsteps, check_every, progress, steps_done, nrebuilds, &
                     max_overlap, ke, ke_step, status)
     type(settle_params), intent(in) :: p
@@ -25,13 +30,14 @@
 
     real(dp), allocatable :: f(:, :), tq(:, :), mass(:), inv_m(:), inv_j(:), inv_r(:), xref(:, :)
     type(pair_table) :: pairs                       ! per listed pair: coefficients, state
-    integer, allocatable :: walls(:)                ! moving particles that can reach a wall
     type(cell_grid) :: grid
     type(neighbour_list) :: nl
-    type(thread_forces) :: work
-    real(dp) :: reach, half_skin2, step_overlap, drift, energy
-    integer :: step, nke, next_sample, isample, nm
+    type(thread_block), allocatable :: blocks(:)    ! one per thread
+    real(dp) :: reach, half_skin2, step_overlap, drift, total
+    integer :: step, nke, next_sample, isample, nm, t, team, verdict
+    logical :: checks_due
     integer, parameter :: ke_stop_every = 100
+    integer, parameter :: go_on = 0, settled = 1, interrupted = 2   ! verdict of a check
 
     status = status_ok
     steps_done = 0
@@ -44,66 +50,95 @@
     if (nm == 0) return
 
     allocate(mass(n), inv_m(n), inv_r(n), xref(nd, n), f(nd, n))
+    f = 0.0_dp                                 ! entries nm+1..n are scratch, never read
     mass = p%density * (4.0_dp / 3.0_dp) * pi * r**3
     inv_m = 1.0_dp / mass
     inv_r = 1.0_dp / r
     if (p%rotations) then
       allocate(tq(ns, n), inv_j(n))
+      tq = 0.0_dp
       inv_j = 1.0_dp / (0.4_dp * mass * r**2)     ! sphere: j = (2/5) m r^2 (docs/model.md, section 2)
     else
       allocate(tq(ns, 0), inv_j(0))
     end if
+    allocate(blocks(max(1, p%nthreads)))
 
     reach = max(2.0_dp * maxval(r), p%cutoff) + p%skin
     half_skin2 = (0.5_dp * p%skin)**2
-    call rebuild(status)
-    if (status /= status_ok) return
-
     nke = size(ke)
     isample = 1
     next_sample = sample_step(1)
-    do step = 1, nsteps
-      call compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pairs, walls, f, tq, &
-                          step_overlap, work)
-      max_overlap = max(max_overlap, step_overlap)
-      if (step_overlap > p%max_overlap) then
-        status = status_overlap
-        exit
-      end if
-      call advance(p, nm, x, v, w, f, tq, inv_m, inv_j, xref, drift)
-      steps_done = step
-      if (.not. ieee_is_finite(drift)) then
-        status = status_nonfinite
-        exit
-      end if
-      if (drift > half_skin2) then
-        call rebuild(status)
-        if (status /= status_ok) exit
-      end if
-      if (step == next_sample) then
-        ke(isample) = kinetic_energy(n, v, w, mass, r)
-        ke_step(isample) = step
-        isample = isample + 1
-        next_sample = sample_step(isample)
-      end if
-      if (p%ke_stop > 0.0_dp .and. step >= p%ke_stop_from .and. mod(step, ke_stop_every) == 0) then
-        energy = kinetic_energy(n, v, w, mass, r)
-        ! Settled: slow, and no moving particle in flight (under gravity a particle at
-        ! rest touches something; a low energy alone can be a bounce at its apex).
-        if (energy < p%ke_stop * nm) then
-          if (all_touching(p, n, nm, x, r, nl)) exit
+    verdict = go_on
+
+    !$omp parallel if(p%nthreads > 1) num_threads(p%nthreads) default(shared) &
+    !$omp private(step, t, team, step_overlap, drift, total, checks_due)
+    t = 1
+    team = 1
+    !$ t = omp_get_thread_num() + 1
+    !$ team = omp_get_num_threads()
+    ! The first list build splits the rows evenly; each build then balances the blocks
+    ! by their rows' listed pairs (split_by_work).
+    blocks(t)%lo = int((int(t - 1, int64) * nm) / team) + 1
+    blocks(t)%hi = int((int(t, int64) * nm) / team)
+    blocks(t)%last = merge(n, blocks(t)%hi, t == team)
+    call rebuild(t, team)
+    if (status == status_ok) then
+      do step = 1, nsteps
+        call block_forces(p, n, nm, blocks(t), x, v, w, r, mass, inv_r, nl, pairs, f, tq)
+        !$omp barrier
+        step_overlap = maxval(blocks(1:team)%overlap)
+        if (step_overlap > p%max_overlap) then
+          !$omp masked
+          max_overlap = max(max_overlap, step_overlap)
+          status = status_overlap
+          !$omp end masked
+          exit
         end if
-      end if
-      if (check_every > 0) then
-        if (mod(step, check_every) == 0) then
-          if (progress(int(step, c_int)) /= 0) then
-            status = status_interrupted
-            exit
-          end if
+        call add_spills(t, f, tq)
+        call advance(p, n, blocks(t)%lo, blocks(t)%hi, x, v, w, f, tq, inv_m, inv_j, xref, &
+                     blocks(t)%drift, blocks(t)%total)
+        !$omp barrier
+        drift = maxval(blocks(1:team)%drift)
+        total = sum(blocks(1:team)%total)
+        !$omp masked
+        max_overlap = max(max_overlap, step_overlap)
+        steps_done = step
+        !$omp end masked
+        ! NaN does not survive max() reliably but always propagates through a sum.
+        if (.not. (ieee_is_finite(drift) .and. ieee_is_finite(total))) then
+          !$omp masked
+          status = status_nonfinite
+          !$omp end masked
+          exit
         end if
-      end if
-    end do
-    if (p%periodic) call wrap_positions(p, n, x)
+        if (drift > half_skin2) then
+          call rebuild(t, team)
+          if (status /= status_ok) exit
+        end if
+        ! The samples read v, which no thread changes before the next step's barrier.
+        !$omp masked
+        if (step == next_sample) then
+          ke(isample) = kinetic_energy(n, v, w, mass, r)
+          ke_step(isample) = step
+          isample = isample + 1
+          next_sample = sample_step(isample)
+        end if
+        !$omp end masked
+        checks_due = p%ke_stop > 0.0_dp .and. step >= p%ke_stop_from .and. &
+                     mod(step, ke_stop_every) == 0
+        if (check_every > 0) checks_due = checks_due .or. mod(step, max(1, check_every)) == 0
+        if (checks_due) then
+          !$omp masked
+          verdict = check(step)
+          !$omp end masked
+          !$omp barrier
+          if (verdict /= go_on) exit
+        end if
+      end do
+    end if
+    !$omp end parallel
+    if (verdict == interrupted) status = status_interrupted
+    if (p%periodic) call wrap_positions(p, 1, n, x)
     ! Always report the final state's energy in the last filled sample slot.
     if (nke > 0 .and. status == status_ok) then
       if (isample <= nke) then
@@ -124,30 +159,223 @@
       end if
     end function sample_step
 
-    subroutine rebuild(stat)
-      integer, intent(out) :: stat
-      ! Periodic axes: positions are wrapped into [0, period) here and at the end only;
-      ! between list builds they move freely, and distances take the minimum image.
-      if (p%periodic) call wrap_positions(p, n, x)
-      call grid_build(grid, x, reach, stat, p%period)
-      if (stat /= status_ok) return
-      call neighbour_list_build(nl, grid, x, r, p%cutoff, p%skin, rows=nm)
-      call pair_coefficients(p, n, r, mass, nl, pairs)
-      call near_walls(p, n, nm, x, r, walls)
-      xref = x
+    !> The checks of a step (on one thread): settled (slow, and no moving particle in
+    !> flight: under gravity a particle at rest touches something; a low energy alone can
+    !> be a bounce at its apex), then the caller's progress call (which can interrupt).
+    integer function check(step)
+      integer, intent(in) :: step
+      check = go_on
+      if (p%ke_stop > 0.0_dp .and. step >= p%ke_stop_from .and. &
+          mod(step, ke_stop_every) == 0) then
+        if (kinetic_energy(n, v, w, mass, r) < p%ke_stop * nm) then
+          if (all_touching(p, n, nm, x, r, nl)) then
+            check = settled
+            return
+          end if
+        end if
+      end if
+      if (check_every > 0) then
+        if (mod(step, check_every) == 0) then
+          if (progress(int(step, c_int)) /= 0) check = interrupted
+        end if
+      end if
+    end function check
+
+    !> The neighbour list, law coefficients, wall lists and blocks, built by the whole
+    !> team: each thread lists its rows into its own scratch, the rows are concatenated in
+    !> thread order (the list is the serial one), and the blocks are balanced anew.
+    !> Periodic axes: positions are wrapped into [0, period) here and at the end only;
+    !> between list builds they move freely, and distances take the minimum image.
+    subroutine rebuild(t, team)
+      integer, intent(in) :: t, team
+      integer :: lo, hi, offset, npairs
+      if (p%periodic) then
+        call wrap_positions(p, blocks(t)%lo, blocks(t)%last, x)
+        !$omp barrier
+      end if
+      !$omp masked
+      call grid_build(grid, x, reach, status, p%period)
+      if (allocated(nl%start)) then
+        if (size(nl%start) /= n + 1) deallocate(nl%start)
+      end if
+      if (.not. allocated(nl%start)) allocate(nl%start(n + 1))
+      if (.not. allocated(nl%items)) allocate(nl%items(max(16, 8 * n)))
+      !$omp end masked
+      !$omp barrier
+      if (status /= status_ok) return
+      lo = blocks(t)%lo
+      hi = blocks(t)%hi
+      blocks(t)%count = 0
+      if (team == 1) then
+        call neighbour_rows(grid, x, r, p%cutoff, p%skin, lo, hi, nl%start, nl%items, &
+                            blocks(t)%count)
+      else
+        call neighbour_rows(grid, x, r, p%cutoff, p%skin, lo, hi, nl%start, blocks(t)%rows, &
+                            blocks(t)%count)
+      end if
+      !$omp barrier
+      !$omp masked
+      npairs = sum(blocks(1:team)%count)
+      if (size(nl%items) < npairs) then
+        deallocate(nl%items)
+        allocate(nl%items(npairs))
+      end if
+      nl%npairs = npairs
+      nl%start(nm + 1:n + 1) = npairs + 1    ! held particles' rows are empty
+      call reserve_pairs(pairs, npairs)
+      !$omp end masked
+      !$omp barrier
+      if (team > 1) then
+        offset = sum(blocks(1:t - 1)%count)
+        nl%items(offset + 1:offset + blocks(t)%count) = blocks(t)%rows(1:blocks(t)%count)
+        nl%start(lo:hi) = nl%start(lo:hi) + offset
+        !$omp barrier
+        !$omp masked
+        call split_by_work(team)
+        !$omp end masked
+        !$omp barrier
+      end if
+      !$omp masked
       nrebuilds = nrebuilds + 1
+      !$omp end masked
+      call settle_block(t)
     end subroutine rebuild
+
+    !> Blocks of contiguous moving particles with about equal work: a row costs its
+    !> listed pairs plus row_weight pairs' worth (clearing, update, its own loads).
+    subroutine split_by_work(team)
+      integer, intent(in) :: team
+      integer, parameter :: row_weight = 2
+      integer :: s, a, b, mid
+      real(dp) :: target, work
+      ! Work of rows 1..i: nl%start(i + 1) - 1 listed pairs plus row_weight per row.
+      work = real(nl%start(nm + 1) - 1, dp) + real(row_weight, dp) * nm
+      a = 0
+      do s = 1, team - 1
+        target = real(s, dp) * work / team
+        b = nm
+        ! the smallest hi in [a, nm] whose rows 1..hi reach the target (work increases)
+        do while (a < b)
+          mid = (a + b) / 2
+          if (real(nl%start(mid + 1) - 1, dp) + real(row_weight, dp) * mid >= target) then
+            b = mid
+          else
+            a = mid + 1
+          end if
+        end do
+        blocks(s)%hi = a
+        blocks(s + 1)%lo = a + 1
+      end do
+      blocks(1)%lo = 1
+      blocks(team)%hi = nm
+      do s = 1, team
+        blocks(s)%last = merge(n, blocks(s)%hi, s == team)
+      end do
+    end subroutine split_by_work
+
+    !> A thread's share of a list build: its rows' law coefficients and the reach of its
+    !> partners (which sizes its spill buffers), its moving particles near a wall, and
+    !> their reference positions for the rebuild rule.
+    subroutine settle_block(t)
+      integer, intent(in) :: t
+      integer :: far, top
+      associate (b => blocks(t))
+        call row_coefficients(p, n, b%lo, b%hi, r, mass, nl, pairs, far)
+        top = b%last
+        if (far > b%last) top = min(far, nm + 1)
+        if (allocated(b%spill_f)) then
+          if (lbound(b%spill_f, 2) /= b%last + 1 .or. ubound(b%spill_f, 2) /= top) &
+            deallocate(b%spill_f, b%spill_tq)
+        end if
+        if (.not. allocated(b%spill_f)) then
+          allocate(b%spill_f(nd, b%last + 1:top))
+          if (p%rotations) then
+            allocate(b%spill_tq(ns, b%last + 1:top))
+          else
+            allocate(b%spill_tq(ns, 0))
+          end if
+        end if
+        b%spill_hi = top
+        call near_walls(p, n, b%lo, b%hi, x, r, b%walls)
+        if (b%hi >= b%lo) xref(:, b%lo:b%hi) = x(:, b%lo:b%hi)
+      end associate
+    end subroutine settle_block
+
+    !> Add to thread t's particles what the rows of earlier threads spilled onto them,
+    !> in thread order.
+    subroutine add_spills(t, f, tq)
+      integer, intent(in) :: t
+      real(dp), intent(inout) :: f(:, :), tq(:, :)
+      integer :: s, j
+      do s = 1, t - 1
+        associate (b => blocks(s))
+          do j = max(blocks(t)%lo, b%last + 1), min(blocks(t)%hi, b%spill_hi)
+            f(:, j) = f(:, j) + b%spill_f(:, j)
+          end do
+          if (p%rotations) then
+            do j = max(blocks(t)%lo, b%last + 1), min(blocks(t)%hi, b%spill_hi)
+              tq(:, j) = tq(:, j) + b%spill_tq(:, j)
+            end do
+          end if
+        end associate
+      end do
+    end subroutine add_spills
   end subroutine settle
 
-  !> Total force and moment on every particle: gravity, drag, pair contacts from the
-  !> half list (Newton's third law), near-field pairs, walls. step_overlap returns the
-  !> largest delta / min(r_i, r_j) of this step. pairs holds the listed pairs' law
-  !> coefficients (pair_coefficients) and contact states, each updated by its row only.
-  !> work holds the per-thread buffers of the parallel loop (allocated here on first use;
-  !> untouched with one thread). Only the moving particles 1..nm get forces; entries
-  !> nm+1..n of f and tq are scratch.
+  !> Room for the coefficients and states of npairs listed pairs.
+  subroutine reserve_pairs(pairs, npairs)
+    type(pair_table), intent(inout) :: pairs
+    integer, intent(in) :: npairs
+    if (allocated(pairs%k)) then
+      if (size(pairs%k) < npairs) deallocate(pairs%k, pairs%d, pairs%state)
+    end if
+    if (.not. allocated(pairs%k)) then
+      allocate(pairs%k(max(1, npairs)), pairs%d(max(1, npairs)), pairs%state(max(1, npairs)))
+    end if
+  end subroutine reserve_pairs
+
+  !> A block's forces and moments (thread_block): gravity and drag on its moving
+  !> particles lo..hi, its rows' pair contacts (partners above b%last into its spill
+  !> buffers) and its wall contacts; b%overlap is the largest delta / min(r_i, r_j).
+  subroutine block_forces(p, n, nm, b, x, v, w, r, mass, inv_r, nl, pairs, f, tq)
+    type(settle_params), intent(in) :: p
+    integer, intent(in) :: n, nm
+    type(thread_block), intent(inout) :: b
+    real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
+    type(neighbour_list), intent(in) :: nl
+    type(pair_table), intent(inout) :: pairs
+    real(dp), intent(inout) :: f(:, :), tq(:, :)
+    integer :: i
+    real(dp) :: overlap
+
+    if (size(b%spill_f) > 0) b%spill_f = 0.0_dp
+    if (size(b%spill_tq) > 0) b%spill_tq = 0.0_dp
+    if (p%use_drag) then
+      do i = b%lo, b%hi
+        f(:, i) = -p%drag * (v(:, i) - p%vfluid(1:nd))          ! drag -c (v - v_fluid)
+      end do
+    else
+      f(:, b%lo:b%hi) = 0.0_dp
+    end if
+    f(nd, b%lo:b%hi) = f(nd, b%lo:b%hi) - mass(b%lo:b%hi) * p%gravity   ! jamming force, -z / -y
+    if (p%rotations) tq(:, b%lo:b%hi) = 0.0_dp
+    overlap = 0.0_dp
+    do i = b%lo, b%hi
+      call pair_row(p, i, n, nm, x, v, w, r, inv_r, nl%start, nl%items, pairs%k, pairs%d, &
+                    pairs%state, f, tq, b%last, b%spill_f, b%spill_tq, overlap)
+    end do
+    call wall_contacts(p, n, b%walls, x, v, w, r, mass, inv_r, f, tq, overlap)
+    b%overlap = overlap
+  end subroutine block_forces
+
+  !> Total force and moment on every particle, on one thread: gravity, drag, pair
+  !> contacts from the half list (Newton's third law), near-field pairs, walls (the
+  !> particles listed in walls). step_overlap returns the largest delta / min(r_i, r_j)
+  !> of this step. pairs holds the listed pairs' law coefficients (pair_coefficients) and
+  !> contact states. Only the moving particles 1..nm get forces; entries nm+1..n of f
+  !> and tq are scratch. (settle runs the same block_forces on each thread's block.)
   subroutine compute_forces(p, n, nm, x, v, w, r, mass, inv_r, nl, pairs, walls, f, tq, &
-                            step_overlap, work)
+                            step_overlap)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n, nm
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
@@ -156,71 +384,15 @@
     integer, intent(in) :: walls(:)
     real(dp), intent(inout) :: f(:, :), tq(:, :)
     real(dp), intent(out) :: step_overlap
-    type(thread_forces), intent(inout) :: work
-    integer :: i, j, t, team, lo, hi
-
-    if (p%use_drag) then
-      do i = 1, nm
-        f(:, i) = -p%drag * (v(:, i) - p%vfluid(1:nd))          ! drag -c (v - v_fluid)
-      end do
-    else
-      f(:, 1:nm) = 0.0_dp
-    end if
-    f(nd, 1:nm) = f(nd, 1:nm) - mass(1:nm) * p%gravity          ! jamming force, -z / -y
-    if (p%rotations) tq(:, 1:nm) = 0.0_dp
-    step_overlap = 0.0_dp
-
-    ! Pair rows in parallel only with several threads; one thread runs the plain loop
-    ! into f and tq. With several, thread t takes a contiguous block of rows and sums
-    ! into its own buffers, which are then added to f and tq in thread order 1, 2, ...:
-    ! forces agree with the serial ones to round-off, and a seed gives the same pack for
-    ! the same thread count, run after run.
-    if (p%nthreads > 1) then
-      if (.not. allocated(work%f)) then
-        allocate(work%f(nd, n, p%nthreads), work%tq(ns, size(tq, 2), p%nthreads), &
-                 work%overlap(p%nthreads))
-      end if
-      ! Every slot is cleared here, not by its thread: a slot whose thread the runtime
-      ! does not start in this step (a smaller team) must add nothing.
-      work%f = 0.0_dp
-      if (p%rotations) work%tq = 0.0_dp
-      work%overlap = 0.0_dp
-      !$omp parallel num_threads(p%nthreads) default(shared) private(i, t, team, lo, hi)
-      t = 1
-      team = 1
-      !$ t = omp_get_thread_num() + 1
-      !$ team = omp_get_num_threads()
-      lo = int((int(t - 1, int64) * nm) / team) + 1
-      hi = int((int(t, int64) * nm) / team)
-      do i = lo, hi
-        call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pairs%k, pairs%d, &
-                      pairs%state, work%f(:, :, t), work%tq(:, :, t), work%overlap(t))
-      end do
-      !$omp end parallel
-      ! The combine is split by particle, each summing its threads' parts in thread order.
-      !$omp parallel do num_threads(p%nthreads) private(t)
-      do j = 1, nm
-        do t = 1, size(work%f, 3)
-          f(:, j) = f(:, j) + work%f(:, j, t)
-        end do
-      end do
-      if (p%rotations) then
-        !$omp parallel do num_threads(p%nthreads) private(t)
-        do j = 1, nm
-          do t = 1, size(work%tq, 3)
-            tq(:, j) = tq(:, j) + work%tq(:, j, t)
-          end do
-        end do
-      end if
-      step_overlap = maxval(work%overlap)
-    else
-      do i = 1, nm
-        call pair_row(p, i, n, x, v, w, r, inv_r, nl%start, nl%items, pairs%k, pairs%d, &
-                      pairs%state, f, tq, step_overlap)
-      end do
-    end if
-
-    call wall_contacts(p, n, walls, x, v, w, r, mass, inv_r, f, tq, step_overlap)
+    type(thread_block) :: b
+    b%lo = 1
+    b%hi = nm
+    b%last = n
+    b%spill_hi = n
+    allocate(b%spill_f(nd, n + 1:n), b%spill_tq(ns, n + 1:n))
+    b%walls = walls
+    call block_forces(p, n, nm, b, x, v, w, r, mass, inv_r, nl, pairs, f, tq)
+    step_overlap = b%overlap
   end subroutine compute_forces
 
   !> Whether every moving particle 1..nm touches a particle (moving or held) or a wall.
@@ -261,12 +433,13 @@
     all_touch = all(touch(1:nm))
   end function all_touching
 
-  !> The moving particles 1..nm within r + skin of the floor or a lateral wall, in index
-  !> order: between list builds no particle moves more than skin / 2 (the rebuild rule),
-  !> so no other can touch a wall before the next build. Walls cost O(those), not O(n).
-  subroutine near_walls(p, n, nm, x, r, walls)
+  !> The moving particles first..last within r + skin of the floor or a lateral wall, in
+  !> index order: between list builds no particle moves more than skin / 2 (the rebuild
+  !> rule), so no other can touch a wall before the next build. Walls cost O(those), not
+  !> O(n).
+  subroutine near_walls(p, n, first, last, x, r, walls)
     type(settle_params), intent(in) :: p
-    integer, intent(in) :: n, nm
+    integer, intent(in) :: n, first, last
     real(dp), intent(in) :: x(nd, n), r(n)
     integer, allocatable, intent(inout) :: walls(:)
     integer, allocatable :: found(:)
@@ -274,9 +447,9 @@
     real(dp) :: reach
     logical :: near
 
-    allocate(found(nm))
+    allocate(found(max(0, last - first + 1)))
     count = 0
-    do i = 1, nm
+    do i = first, last
       reach = r(i) + p%skin
       near = x(nd, i) < reach
       if (p%cylinder) then
@@ -297,14 +470,15 @@
     walls = found(1:count)
   end subroutine near_walls
 
-  !> Wrap the periodic coordinates into [0, period).
-  subroutine wrap_positions(p, n, x)
+  !> Wrap the periodic coordinates of particles first..last into [0, period).
+  subroutine wrap_positions(p, first, last, x)
     type(settle_params), intent(in) :: p
-    integer, intent(in) :: n
-    real(dp), intent(inout) :: x(nd, n)
+    integer, intent(in) :: first, last
+    real(dp), intent(inout) :: x(:, :)
     integer :: axis
+    if (last < first) return
     do axis = 1, nd - 1
-      if (p%period(axis) > 0.0_dp) x(axis, :) = modulo(x(axis, :), p%period(axis))
+      if (p%period(axis) > 0.0_dp) x(axis, first:last) = modulo(x(axis, first:last), p%period(axis))
     end do
   end subroutine wrap_positions
 
@@ -386,18 +560,27 @@
     real(dp), intent(in) :: r(n), mass(n)
     type(neighbour_list), intent(in) :: nl
     type(pair_table), intent(inout) :: pairs
+    integer :: far
+    call reserve_pairs(pairs, nl%npairs)
+    call row_coefficients(p, n, 1, n, r, mass, nl, pairs, far)
+  end subroutine pair_coefficients
+
+  !> pair_coefficients of the rows first..last (pairs holds room for them); far is the
+  !> largest partner index of those rows (0 if none).
+  subroutine row_coefficients(p, n, first, last, r, mass, nl, pairs, far)
+    type(settle_params), intent(in) :: p
+    integer, intent(in) :: n, first, last
+    real(dp), intent(in) :: r(n), mass(n)
+    type(neighbour_list), intent(in) :: nl
+    type(pair_table), intent(inout) :: pairs
+    integer, intent(out) :: far
     integer :: i, j, k
     real(dp) :: rstar, mstar
-    if (allocated(pairs%k)) then
-      if (size(pairs%k) < nl%npairs) deallocate(pairs%k, pairs%d, pairs%state)
-    end if
-    if (.not. allocated(pairs%k)) then
-      allocate(pairs%k(max(1, nl%npairs)), pairs%d(max(1, nl%npairs)), &
-               pairs%state(max(1, nl%npairs)))
-    end if
-    do i = 1, n
+    far = 0
+    do i = first, last
       do k = nl%start(i), nl%start(i + 1) - 1
         j = nl%items(k)
+        far = max(far, j)
         rstar = r(i) * r(j) / (r(i) + r(j))
         mstar = mass(i) * mass(j) / (mass(i) + mass(j))
         pairs%k(k) = hertz_stiffness(p%estar, rstar)
@@ -405,7 +588,7 @@
         pairs%state(k) = contact_state()
       end do
     end do
-  end subroutine pair_coefficients
+  end subroutine row_coefficients
 
   !> Forces of the pairs (i, j > i) in particle i's neighbour row: the contact law
   !> (contact_law: Hertz with damping, coefficients from pair_coefficients, sliding
@@ -417,17 +600,21 @@
   !> the skin but not touching); the near-field pass runs only when the scene has one.
   !> Explicit-shape dummies (w and tq assumed-size: untouched with rotations off) let
   !> the compiler address them with unit stride.
-  subroutine pair_row(p, i, n, x, v, w, r, inv_r, start, items, pair_k, pair_d, state, f, &
-                      tq, step_overlap)
+  !> A partner j <= last gets its reaction in f and tq; one above last (a later thread's,
+  !> see thread_block) in spill_f and spill_tq, where every held partner (j > nm) shares
+  !> the scratch slot nm + 1.
+  subroutine pair_row(p, i, n, nm, x, v, w, r, inv_r, start, items, pair_k, pair_d, state, f, &
+                      tq, last, spill_f, spill_tq, step_overlap)
     type(settle_params), intent(in) :: p
-    integer, intent(in) :: i, n
+    integer, intent(in) :: i, n, nm, last
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(ns, *), r(n), inv_r(n)
     integer, intent(in) :: start(n + 1), items(*)
     real(dp), intent(in) :: pair_k(*), pair_d(*)
     type(contact_state), intent(inout) :: state(*)
-    real(dp), intent(inout) :: f(nd, n), tq(ns, *), step_overlap
+    real(dp), intent(inout) :: f(nd, n), tq(ns, *), spill_f(nd, last + 1:*), &
+                               spill_tq(ns, last + 1:*), step_overlap
     integer, parameter :: chunk = 64
-    integer :: j, k, c, nc, k0, kend, ck(chunk)
+    integer :: j, js, k, c, nc, k0, kend, ck(chunk)
     real(dp) :: cd2(chunk)
     real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), nvec(nd), dv(nd), u(nd), fi(nd), fvec(nd), &
                 mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, fnear, rc2, overlap, &
@@ -484,12 +671,16 @@
         end if
         call contact_law(nd, nvec, delta, rate, pair_k(k), pair_d(k), p%friction, u, &
                          p%rotations, state(k), fvec, mvec)
-        if (p%rotations .and. p%use_friction) then              ! m = r^C x F_t on i and j
-          ti = ti + ri * mvec
-          tq(:, j) = tq(:, j) + rj * mvec
-        end if
         fi = fi + fvec
-        f(:, j) = f(:, j) - fvec
+        if (p%rotations .and. p%use_friction) ti = ti + ri * mvec  ! m = r^C x F_t on i and j
+        if (j <= last) then
+          f(:, j) = f(:, j) - fvec
+          if (p%rotations .and. p%use_friction) tq(:, j) = tq(:, j) + rj * mvec
+        else
+          js = min(j, nm + 1)
+          spill_f(:, js) = spill_f(:, js) - fvec
+          if (p%rotations .and. p%use_friction) spill_tq(:, js) = spill_tq(:, js) + rj * mvec
+        end if
       end do
     end do
     if (p%use_nearfield) then
@@ -502,7 +693,12 @@
           d = sqrt(d2)
           fnear = nearfield_force(d, p%alpha1, p%beta1, p%alpha2, p%beta2) / d
           fi = fi + fnear * dx
-          f(:, j) = f(:, j) - fnear * dx
+          if (j <= last) then
+            f(:, j) = f(:, j) - fnear * dx
+          else
+            js = min(j, nm + 1)
+            spill_f(:, js) = spill_f(:, js) - fnear * dx
+          end if
         end if
       end do
     end if
@@ -511,29 +707,24 @@
     if (p%rotations) tq(:, i) = tq(:, i) + ti
   end subroutine pair_row
 
-  !> One theta = 0 step (docs/model.md, section 3) of the particles 1..n (the moving
-  !> ones). Algorithm 2 advances x with v(t+dt); forward Euler
-  !> with v(t). drift is the largest squared displacement since the last list build,
-  !> or NaN/Inf if the state is no longer finite.
-  subroutine advance(p, n, x, v, w, f, tq, inv_m, inv_j, xref, drift)
+  !> One theta = 0 step (docs/model.md, section 3) of the particles first..last (moving
+  !> ones). Algorithm 2 advances x with v(t+dt); forward Euler with v(t). drift is the
+  !> largest squared displacement since the last list build and total the sum of them
+  !> (NaN or Inf once the state is no longer finite).
+  subroutine advance(p, n, first, last, x, v, w, f, tq, inv_m, inv_j, xref, drift, total)
     type(settle_params), intent(in) :: p
-    integer, intent(in) :: n
+    integer, intent(in) :: n, first, last
     real(dp), intent(inout) :: x(nd, n), v(nd, n), w(:, :)
     real(dp), intent(in) :: f(nd, n), tq(:, :), inv_m(n), inv_j(:), xref(nd, n)
-    real(dp), intent(out) :: drift
+    real(dp), intent(out) :: drift, total
     integer :: i
-    real(dp) :: dt, d2, total
+    real(dp) :: dt, d2
 
     dt = p%dt
     drift = 0.0_dp
     total = 0.0_dp
-    ! With several threads the particles are split among them: each particle's update is
-    ! the same arithmetic as in the serial loop, so the state is bit-identical; the max
-    ! is exact in any order, and the sum only tests for NaN.
     if (p%integrator == integrator_algorithm2) then
-      !$omp parallel do if(p%nthreads > 1) num_threads(p%nthreads) private(d2) &
-      !$omp reduction(max: drift) reduction(+: total)
-      do i = 1, n
+      do i = first, last
         v(:, i) = v(:, i) + (dt * inv_m(i)) * f(:, i)
         x(:, i) = x(:, i) + dt * v(:, i)
         d2 = sum((x(:, i) - xref(:, i))**2)
@@ -541,9 +732,7 @@
         total = total + d2
       end do
     else
-      !$omp parallel do if(p%nthreads > 1) num_threads(p%nthreads) private(d2) &
-      !$omp reduction(max: drift) reduction(+: total)
-      do i = 1, n
+      do i = first, last
         x(:, i) = x(:, i) + dt * v(:, i)
         v(:, i) = v(:, i) + (dt * inv_m(i)) * f(:, i)
         d2 = sum((x(:, i) - xref(:, i))**2)
@@ -552,13 +741,10 @@
       end do
     end if
     if (p%rotations) then
-      !$omp parallel do if(p%nthreads > 1) num_threads(p%nthreads)
-      do i = 1, n
+      do i = first, last
         w(:, i) = w(:, i) + (dt * inv_j(i)) * tq(:, i)
       end do
     end if
-    ! NaN does not survive max() reliably but always propagates through a sum.
-    if (.not. ieee_is_finite(total)) drift = total
   end subroutine advance
 
   !> Translational plus rotational kinetic energy, J (j = (2/5) m r^2).

@@ -10,7 +10,7 @@ module pypack_params
   use pypack_contact, only: contact_state, effective_modulus
   implicit none (type, external)
   private
-  public :: settle_params, pair_table, thread_forces, progress_callback, params_from_arrays
+  public :: settle_params, pair_table, thread_block, progress_callback, params_from_arrays
   public :: integrator_algorithm2, integrator_forward_euler
   public :: rp_box, rp_period, rp_cylinder_radius, rp_density, rp_young, rp_poisson, &
             rp_young_wall, rp_poisson_wall, rp_damping, rp_friction, rp_wall_friction, &
@@ -108,14 +108,30 @@ module pypack_params
     end function progress_callback
   end interface
 
-  !> Per-thread force and moment buffers of the parallel pair loop, combined in a fixed
-  !> thread order so that a seed gives the same pack for a given thread count (an OpenMP
-  !> reduction combines the threads' sums in whatever order they finish).
-  type :: thread_forces
-    real(dp), allocatable :: f(:, :, :)        !< (nd, n, threads)
-    real(dp), allocatable :: tq(:, :, :)       !< (ns, n or 0, threads)
-    real(dp), allocatable :: overlap(:)        !< (threads) largest delta / r of the step
-  end type thread_forces
+  !> One thread's share of a stage (docs/architecture.md, "The time loop on threads").
+  !> Between two list builds thread t owns the particles lo..hi (the moving ones; the last
+  !> thread also owns the held ones up to n as scratch): it clears, sums and integrates
+  !> their forces, runs their neighbour rows and their wall contacts. A row's partner j
+  !> above last (owned by a later thread) is summed into the spill buffers instead, which
+  !> the owner of j adds in thread order: no two threads write one force, forces agree
+  !> with the serial ones to round-off, and a seed gives the same pack for the same
+  !> thread count. The spill buffers span only the partners beyond last (in cell order a
+  !> few planes of cells), not all particles, and every held partner shares one scratch
+  !> slot, nm + 1.
+  type :: thread_block
+    integer :: lo = 1                          !< first particle (and row) it owns
+    integer :: hi = 0                          !< last moving particle it owns
+    integer :: last = 0                        !< last particle whose force it writes directly
+    integer :: spill_hi = 0                    !< spill buffers span last+1..spill_hi
+    real(dp), allocatable :: spill_f(:, :)     !< (nd, last+1:spill_hi)
+    real(dp), allocatable :: spill_tq(:, :)    !< (ns, last+1:spill_hi) with rotations, else (ns, 0)
+    integer, allocatable :: walls(:)           !< its moving particles near a wall
+    integer, allocatable :: rows(:)            !< list-build scratch: its rows' partners
+    integer :: count = 0                       !< partners in rows
+    real(dp) :: overlap = 0.0_dp               !< largest delta / r of its contacts this step
+    real(dp) :: drift = 0.0_dp                 !< largest squared move since the list build
+    real(dp) :: total = 0.0_dp                 !< sum of squared moves (tests for NaN)
+  end type thread_block
 
 contains
 

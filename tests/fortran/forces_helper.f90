@@ -6,7 +6,7 @@
 !> that counts failures.
 module forces_helper
   use pypack_kinds, only: dp, pi
-  use pypack_params, only: settle_params, pair_table, thread_forces, params_from_arrays, &
+  use pypack_params, only: settle_params, pair_table, params_from_arrays, &
                            rp_box, rp_period, rp_cylinder_radius, rp_density, rp_young, &
                            rp_poisson, rp_young_wall, rp_poisson_wall, rp_damping, rp_friction, &
                            rp_wall_friction, rp_dt, rp_skin, rp_max_overlap, n_real_params, &
@@ -71,7 +71,6 @@ contains
     type(cell_grid) :: g
     type(neighbour_list) :: l
     type(pair_table) :: pairs
-    type(thread_forces) :: wk
     real(dp) :: ms(size(rs))
     integer :: n, k
     n = size(rs)
@@ -85,11 +84,11 @@ contains
     if (size(xs, 1) == 3) then
       call pair_coefficients_3d(q, n, rs, ms, l, pairs)
       call compute_forces_3d(q, n, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pairs, &
-                             [(k, k = 1, n)], fs, ts, overlap, wk)
+                             [(k, k = 1, n)], fs, ts, overlap)
     else
       call pair_coefficients_2d(q, n, rs, ms, l, pairs)
       call compute_forces_2d(q, n, n, xs, vs, ws, rs, ms, 1.0_dp / rs, l, pairs, &
-                             [(k, k = 1, n)], fs, ts, overlap, wk)
+                             [(k, k = 1, n)], fs, ts, overlap)
     end if
   end subroutine forces
 
