@@ -62,6 +62,7 @@
       allocate(tq(ns, 0), inv_j(0))
     end if
     allocate(blocks(max(1, p%nthreads)))
+    call classify_pairs(p, n, r, mass, pairs)
 
     reach = max(2.0_dp * maxval(r), p%cutoff) + p%skin
     half_skin2 = (0.5_dp * p%skin)**2
@@ -326,13 +327,34 @@
   subroutine reserve_pairs(pairs, npairs)
     type(pair_table), intent(inout) :: pairs
     integer, intent(in) :: npairs
-    if (allocated(pairs%k)) then
-      if (size(pairs%k) < npairs) deallocate(pairs%k, pairs%d, pairs%state)
+    integer :: slots
+    slots = merge(1, max(1, npairs), pairs%alike)    ! alike: one set of coefficients
+    if (allocated(pairs%state)) then
+      if (size(pairs%state) < npairs .or. size(pairs%k) /= slots) &
+        deallocate(pairs%k, pairs%d, pairs%state)
     end if
-    if (.not. allocated(pairs%k)) then
-      allocate(pairs%k(max(1, npairs)), pairs%d(max(1, npairs)), pairs%state(max(1, npairs)))
+    if (.not. allocated(pairs%state)) then
+      allocate(pairs%k(slots), pairs%d(slots), pairs%state(max(1, npairs)))
     end if
   end subroutine reserve_pairs
+
+  !> Whether the n particles have one radius, and if so the coefficients of their pairs
+  !> (row_coefficients' arithmetic with r_i = r_j), into pairs.
+  subroutine classify_pairs(p, n, r, mass, pairs)
+    type(settle_params), intent(in) :: p
+    integer, intent(in) :: n
+    real(dp), intent(in) :: r(n), mass(n)
+    type(pair_table), intent(inout) :: pairs
+    real(dp) :: rstar, mstar
+    pairs%alike = .false.
+    if (n == 0) return
+    pairs%alike = minval(r) == maxval(r)
+    if (.not. pairs%alike) return
+    rstar = r(1) * r(1) / (r(1) + r(1))
+    mstar = mass(1) * mass(1) / (mass(1) + mass(1))
+    pairs%k_alike = hertz_stiffness(p%estar, rstar)
+    pairs%d_alike = damping_coefficient(p%estar, rstar, mstar, p%damping)
+  end subroutine classify_pairs
 
   !> A block's forces and moments (thread_block): gravity and drag on its moving
   !> particles lo..hi, its rows' pair contacts (partners above b%last into its spill
@@ -361,8 +383,9 @@
     if (p%rotations) tq(:, b%lo:b%hi) = 0.0_dp
     overlap = 0.0_dp
     do i = b%lo, b%hi
-      call pair_row(p, i, n, nm, x, v, w, r, inv_r, nl%start, nl%items, pairs%k, pairs%d, &
-                    pairs%state, f, tq, b%last, b%spill_f, b%spill_tq, overlap)
+      call pair_row(p, i, n, nm, x, v, w, r, inv_r, nl%start, nl%items, pairs%alike, &
+                    pairs%k_alike, pairs%d_alike, pairs%k, pairs%d, pairs%state, f, tq, &
+                    b%last, b%spill_f, b%spill_tq, overlap)
     end do
     call wall_contacts(p, n, b%walls, x, v, w, r, mass, inv_r, f, tq, overlap)
     b%overlap = overlap
@@ -561,6 +584,7 @@
     type(neighbour_list), intent(in) :: nl
     type(pair_table), intent(inout) :: pairs
     integer :: far
+    call classify_pairs(p, n, r, mass, pairs)
     call reserve_pairs(pairs, nl%npairs)
     call row_coefficients(p, n, 1, n, r, mass, nl, pairs, far)
   end subroutine pair_coefficients
@@ -577,6 +601,15 @@
     integer :: i, j, k
     real(dp) :: rstar, mstar
     far = 0
+    if (pairs%alike) then
+      do i = first, last
+        do k = nl%start(i), nl%start(i + 1) - 1
+          far = max(far, nl%items(k))
+          pairs%state(k) = contact_state()
+        end do
+      end do
+      return
+    end if
     do i = first, last
       do k = nl%start(i), nl%start(i + 1) - 1
         j = nl%items(k)
@@ -603,13 +636,14 @@
   !> A partner j <= last gets its reaction in f and tq; one above last (a later thread's,
   !> see thread_block) in spill_f and spill_tq, where every held partner (j > nm) shares
   !> the scratch slot nm + 1.
-  subroutine pair_row(p, i, n, nm, x, v, w, r, inv_r, start, items, pair_k, pair_d, state, f, &
-                      tq, last, spill_f, spill_tq, step_overlap)
+  subroutine pair_row(p, i, n, nm, x, v, w, r, inv_r, start, items, alike, k_alike, d_alike, &
+                      pair_k, pair_d, state, f, tq, last, spill_f, spill_tq, step_overlap)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: i, n, nm, last
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(ns, *), r(n), inv_r(n)
     integer, intent(in) :: start(n + 1), items(*)
-    real(dp), intent(in) :: pair_k(*), pair_d(*)
+    logical, intent(in) :: alike                  ! one radius: k_alike, d_alike for all pairs
+    real(dp), intent(in) :: k_alike, d_alike, pair_k(*), pair_d(*)
     type(contact_state), intent(inout) :: state(*)
     real(dp), intent(inout) :: f(nd, n), tq(ns, *), spill_f(nd, last + 1:*), &
                                spill_tq(ns, last + 1:*), step_overlap
@@ -617,7 +651,7 @@
     integer :: j, js, k, c, nc, k0, kend, ck(chunk)
     real(dp) :: cd2(chunk)
     real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), nvec(nd), dv(nd), u(nd), fi(nd), fvec(nd), &
-                mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, fnear, rc2, overlap, &
+                mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, fnear, rc2, overlap, kc, dc, &
                 inv_period(nd)
 
     ! Minimum image without a division per pair: anint(dx / L) is 0 on open axes.
@@ -669,7 +703,14 @@
           u = dv + rate * nvec
           if (p%rotations) u = u - spin_cross(rj * w(:, j) + wi, nvec)
         end if
-        call contact_law(nd, nvec, delta, rate, pair_k(k), pair_d(k), p%friction, u, &
+        if (alike) then
+          kc = k_alike
+          dc = d_alike
+        else
+          kc = pair_k(k)
+          dc = pair_d(k)
+        end if
+        call contact_law(nd, nvec, delta, rate, kc, dc, p%friction, u, &
                          p%rotations, state(k), fvec, mvec)
         fi = fi + fvec
         if (p%rotations .and. p%use_friction) ti = ti + ri * mvec  ! m = r^C x F_t on i and j

@@ -90,11 +90,16 @@ module pypack_params
 
   !> Per listed pair, in the neighbour list's order (slot k of row i is pair (i, items(k))):
   !> the law's coefficients, computed at each list build (docs/model.md, section 2), and
-  !> the contact's state (pypack_contact's contact_state, empty today).
+  !> the contact's state (pypack_contact's contact_state, empty today). When all
+  !> particles have one radius (alike), every pair has the same coefficients: they are
+  !> held once, in k_alike and d_alike, and k and d hold no entry per pair.
   type :: pair_table
     real(dp), allocatable :: k(:)                    !< Hertz stiffness (4/3) E* sqrt(r*)
     real(dp), allocatable :: d(:)                    !< damping 2 xi sqrt(2 sqrt(r*) E* m*)
     type(contact_state), allocatable :: state(:)
+    logical :: alike = .false.
+    real(dp) :: k_alike = 0.0_dp
+    real(dp) :: d_alike = 0.0_dp
   end type pair_table
 
   !> The caller's progress callback, asked every check_every steps with the steps done;
