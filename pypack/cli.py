@@ -234,16 +234,79 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_cell_value(text: str) -> Any:
+    """A ``--cell KEY=VALUE`` value: true/false, a number, else the string (a label)."""
+    low = text.strip().lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    """Equal coordinate values, a boolean equal to a boolean only (True is not 1)."""
+    if isinstance(a, bool) or isinstance(b, bool):
+        return a is b
+    return bool(a == b)
+
+
+def _study_pack(path: str, cells: list[str], index: int) -> Any:
+    """Pack ``index`` of the study cell ``cells`` (``KEY=VALUE`` texts) of a study file."""
+    import numpy as np
+
+    from .errors import ParameterError
+    from .files.schema import open_pypack_dataset
+    from .study import cell_pack
+
+    ds = open_pypack_dataset(path, "study")
+    dims = [d for d in ds["phi"].dims if d != "pack"]
+    listing = "; ".join(f"{d} in {[v.item() for v in ds[d].values]}" for d in dims) or "none"
+    where: dict[str, Any] = {}
+    for item in cells:
+        key, sep, text = item.partition("=")
+        value = _study_cell_value(text)
+        values = [v.item() for v in ds[key].values] if key in dims else []
+        if not sep or key not in dims or not any(_same_value(v, value) for v in values):
+            raise ParameterError(f"--cell {item}: not a cell of {path}; its coordinates: "
+                                 f"{listing}")
+        where[key] = value
+    missing = [d for d in dims if d not in where]
+    if missing:
+        raise ParameterError(f"give --cell KEY=VALUE for {', '.join(missing)}; the "
+                             f"coordinates of {path}: {listing}")
+    packs = int(ds.sizes["pack"])
+    if not 0 <= index < packs:
+        raise ParameterError(f"--pack must be in [0, {packs - 1}], got {index}")
+    pack = cell_pack(ds, pack=index, **where)
+    if not np.all(np.isfinite(pack.positions)):
+        raise ParameterError(f"{path}: pack {index} of cell {where} was not finished")
+    return pack
+
+
 def _cmd_export(args: argparse.Namespace) -> int:
     from .export import SUFFIXES, export
     from .files.durable import check_output
     from .packing.records import Pack
 
-    pack = Pack.from_netcdf(args.pack)
+    if args.cell or args.pack_index is not None:
+        pack = _study_pack(args.pack, args.cell or [], args.pack_index or 0)
+    else:
+        pack = Pack.from_netcdf(args.pack)
     out = args.output or str(Path(args.pack).with_suffix(SUFFIXES[args.format]))
-    check_output(out, inputs=[args.pack], size=200 * pack.radii.size + 4096)
-    export(pack, args.format, out)
-    print(f"wrote {out} ({args.format}, {pack.radii.size} particles)")
+    options: dict[str, Any] = {}
+    if args.format in ("lammps", "liggghts", "mercury"):
+        options["velocities"] = not args.no_velocities and pack.velocities is not None
+    if args.format == "lammps":
+        options["law"] = args.law
+    if args.duration is not None and args.format in ("lammps", "liggghts", "yade"):
+        options["duration"] = args.duration
+    check_output(out, inputs=[args.pack], size=400 * pack.radii.size + 8192)
+    path = export(pack, args.format, out, **options)
+    print(f"wrote {path} ({args.format}, {pack.radii.size} particles)")
     return 0
 
 
@@ -329,14 +392,35 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("-o", "--output", default="report", help="output folder (default report/)")
     rp.set_defaults(func=_cmd_report)
 
-    ex = sub.add_parser("export", help="write a pack for LAMMPS, ParaView (VTK) or as CSV",
-                        description="Export a pack netCDF file: a LAMMPS data file "
-                                    "(atom_style sphere), a VTK PolyData file (.vtp) with "
-                                    "radius point data, or CSV.")
-    ex.add_argument("pack", help="pack netCDF file written by 'pypack pack -o'")
-    ex.add_argument("--format", required=True, choices=("lammps", "vtk", "csv"))
-    ex.add_argument("-o", "--output", help="output file (default: the pack's name with the "
-                                           "format's suffix)")
+    ex = sub.add_parser(
+        "export", help="write a pack for LAMMPS, LIGGGHTS, Yade, MercuryDPM, OVITO, "
+                       "ParaView or as CSV",
+        description="Export a pack netCDF file (or one pack of a study file, with --cell "
+                    "and --pack): lammps (data file + input script), liggghts (data file "
+                    "+ LIGGGHTS 3.8 script), yade (x y z r + Yade script), mercury "
+                    "(MercuryDPM .data), dump (LAMMPS text dump for OVITO), vtk (.vtp) "
+                    "or csv. docs/clients.md has a recipe per program.")
+    ex.add_argument("pack", help="pack netCDF file written by 'pypack pack -o', or a study "
+                                 "file written by 'pypack study' (with --cell/--pack)")
+    ex.add_argument("--format", required=True,
+                    choices=("lammps", "liggghts", "yade", "mercury", "dump", "vtk", "csv"))
+    ex.add_argument("-o", "--output", help="output file, with the format's suffix (default: "
+                                           "the pack's name with that suffix); the run "
+                                           "script is written beside it")
+    ex.add_argument("--law", choices=("mindlin", "sliding"), default="mindlin",
+                    help="lammps: the tangential contact law; mindlin (default) keeps a bed "
+                         "at rest, sliding is the paper's continuous sliding (it creeps)")
+    ex.add_argument("--duration", type=float, metavar="SECONDS",
+                    help="lammps, liggghts, yade: simulated time the script runs (default "
+                         "dynamics.settle_time)")
+    ex.add_argument("--no-velocities", action="store_true",
+                    help="lammps, liggghts, mercury: leave the velocities and spins out "
+                         "(written by default when the pack has them)")
+    ex.add_argument("--cell", action="append", metavar="KEY=VALUE",
+                    help="a study file: the cell, one --cell per sweep coordinate (values "
+                         "true/false, numbers or labels)")
+    ex.add_argument("--pack", dest="pack_index", type=int, metavar="I",
+                    help="a study file: the pack's index in its cell (default 0)")
     ex.set_defaults(func=_cmd_export)
 
     b = sub.add_parser("bench", help="throughput in particle-steps per second",

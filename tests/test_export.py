@@ -489,10 +489,17 @@ def test_export_dispatch_and_netcdf_input(tmp_path: Path) -> None:
     pack = pypack.generate(small_scene(2), seed=2)
     nc = tmp_path / "pack.nc"
     pack.to_netcdf(str(nc))
+    pack3 = pypack.generate(small_scene(3), seed=2)
+    nc3 = tmp_path / "pack3.nc"
+    pack3.to_netcdf(str(nc3))
     for fmt, suffix in export.SUFFIXES.items():
-        out = export.export(str(nc), fmt)               # default path: the .nc's stem
-        assert out == nc.with_suffix(suffix) and out.exists()
+        source = nc3 if fmt in ("liggghts", "yade") else nc       # 3D only
+        out = export.export(str(source), fmt)           # default path: the .nc's stem
+        assert out == source.with_suffix(suffix) and out.exists()
         assert not out.with_name(out.name + ".part").exists()
+    for fmt in ("liggghts", "yade"):
+        with pytest.raises(pypack.ParameterError, match=f"format {fmt} takes 3D packs only"):
+            export.export(pack, fmt, tmp_path / f"x{export.SUFFIXES[fmt]}")
     explicit = export.export(pack, "vtk", tmp_path / "b.vtp", binary=True)
     assert 'format="binary"' in explicit.read_text()
     with pytest.raises(pypack.ParameterError, match="format"):
