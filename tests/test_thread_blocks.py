@@ -25,7 +25,8 @@ R = 0.01
 def bed(dim: int, periodic: bool = False, cylinder: bool = False
         ) -> tuple[pypack.Scene, np.ndarray, np.ndarray, np.ndarray]:
     """A dense, jittered lattice bed (about 400 particles) touching the floor and the side
-    walls (or straddling the periodic seams), random velocities of 0.3 m/s, a thin skin (many list builds)."""
+    walls (or straddling the periodic seams), random velocities of 0.3 m/s and a thin skin
+    (many list builds)."""
     rng = np.random.default_rng(11)
     counts = (8, 8, 6) if dim == 3 else (24, 16)
     spacing = 1.99 * R
