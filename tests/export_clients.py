@@ -59,7 +59,7 @@ def lammps_exe() -> str | None:
 def run(cmd: list[str], cwd: Path, env: dict[str, str] | None = None,
         timeout: float = 300.0) -> str:
     """Run a client in ``cwd``; its output (it must succeed, with no ERROR)."""
-    proc = subprocess.run(["nice", "-n", "19", *cmd], cwd=cwd, env=env, capture_output=True,
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True,
                           text=True, timeout=timeout)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-3000:]
