@@ -107,7 +107,7 @@ end subroutine settle_slots
 !> All pairs (i, j), i < j (1-based), with |x_j - x_i| < max(r_i + r_j, cutoff) + skin,
 !> from the linked-cell grid; along axes with period(k) > 0 positions must lie in
 !> [0, period(k)) and distances take the minimum image. If capacity is too small, status
-!> is status_capacity and npairs says how many there are.
+!> is status_capacity and npairs says how many there are. The pairs come sorted by (i, j).
 subroutine neighbour_pairs(x, r, nd, n, cutoff, skin, period, capacity, pairs, npairs, status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use pypack_kinds, only: status_ok, status_invalid_input, status_capacity
@@ -120,7 +120,7 @@ subroutine neighbour_pairs(x, r, nd, n, cutoff, skin, period, capacity, pairs, n
   !f2py intent(hide), depend(x) :: n = shape(x, 1)
   type(cell_grid) :: grid
   type(neighbour_list) :: nl
-  integer :: i, k, m
+  integer :: i, k, m, a, j
 
   pairs = 0
   npairs = 0
@@ -140,9 +140,17 @@ subroutine neighbour_pairs(x, r, nd, n, cutoff, skin, period, capacity, pairs, n
   m = 0
   do i = 1, n
     do k = nl%start(i), nl%start(i + 1) - 1
+      ! insertion into the row's sorted partners (a row holds a few tens at most)
+      j = nl%items(k)
+      a = m
+      do while (a > nl%start(i) - 1)
+        if (pairs(2, a) <= j) exit
+        pairs(2, a + 1) = pairs(2, a)
+        a = a - 1
+      end do
+      pairs(2, a + 1) = j
       m = m + 1
       pairs(1, m) = i
-      pairs(2, m) = nl%items(k)
     end do
   end do
   status = status_ok

@@ -570,7 +570,8 @@ def _brute_pairs(x: np.ndarray, r: np.ndarray, cutoff: float, skin: float) -> se
 def test_linked_cells_equal_brute_force(dim: int, cutoff_factor: float, skin: float) -> None:
     """Random polydisperse positions (r in [0.002, 0.02], size ratio 10, plus one stray
     particle far away that forces enlarged cells): neighbour_pairs returns exactly the
-    brute-force set, also with a near-field cut-off of 2.5-3 r_max > 2 r_max and a skin."""
+    brute-force set, sorted by (i, j), also with a near-field cut-off of 2.5-3 r_max >
+    2 r_max and a skin (the wide ones need more room than the core's first guess)."""
     rng = np.random.default_rng(11 + dim)
     n = 600 if dim == 2 else 800
     r = rng.uniform(0.002, 0.02, n)
@@ -581,6 +582,7 @@ def test_linked_cells_equal_brute_force(dim: int, cutoff_factor: float, skin: fl
     got = pypack.neighbour_pairs(x, r, cutoff=cutoff, skin=skin)
     assert got.shape[1] == 2
     assert np.all(got[:, 0] < got[:, 1])
+    np.testing.assert_array_equal(got, sorted(map(tuple, got.tolist())))   # by (i, j)
     got_set = {(int(i), int(j)) for i, j in got}
     assert len(got_set) == len(got)               # no duplicates
     want = _brute_pairs(x, r, cutoff, skin)

@@ -30,6 +30,9 @@ from ._common import (
     wall_names,
 )
 
+#: Candidate pairs whose gaps are computed at once (a few MB of temporaries).
+GAP_CHUNK = 1 << 16
+
 __all__ = ["Contacts", "Coordination", "contacts", "contacts_per_particle", "coordination",
            "touching_pairs", "wall_touches"]
 
@@ -134,9 +137,13 @@ def touching_pairs(positions: Any, radii: Any, tolerance: float = 0.0,
     r_max = float(r.max())
     skin = max(tol, 0.0) * r_max * (1.0 + 1e-9) + 1e-12 * r_max
     pairs = neighbour_pairs(pos, r, skin=skin, period=per)
-    i, j = pairs[:, 0], pairs[:, 1]
-    gaps = np.linalg.norm(minimum_image(pos[j] - pos[i], per), axis=1) - (r[i] + r[j])
-    return pairs[gaps <= tol * np.minimum(r[i], r[j])]
+    touching = np.empty(len(pairs), dtype=bool)
+    # In chunks, so that the candidates' coordinates are never all copied at once.
+    for start in range(0, len(pairs), GAP_CHUNK):
+        i, j = pairs[start:start + GAP_CHUNK, 0], pairs[start:start + GAP_CHUNK, 1]
+        gaps = np.linalg.norm(minimum_image(pos[j] - pos[i], per), axis=1) - (r[i] + r[j])
+        touching[start:start + GAP_CHUNK] = gaps <= tol * np.minimum(r[i], r[j])
+    return pairs[touching]
 
 
 def wall_touches(positions: Any, radii: Any, domain: Any) -> int:

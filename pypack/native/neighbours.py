@@ -34,7 +34,9 @@ def neighbour_pairs(positions: Any, radii: Any, cutoff: float = 0.0,
         periods[:dim] = given
         pos = np.where(given > 0.0, np.mod(pos, np.where(given > 0.0, given, 1.0)), pos)
     x = _as_columns(pos, r.size, dim, "positions")
-    capacity = max(16, 8 * r.size)
+    # A dense bed has up to 6 (3D) or 3 (2D) touching pairs per particle; a wider skin or
+    # cut-off asks the core again with the count it found.
+    capacity = max(16, (6 if dim == 3 else 3) * r.size)
     eps = max(skin, 1e-300)
     while True:
         pairs, npairs, status = _core.neighbour_pairs(x=x, r=r, cutoff=cutoff, skin=eps,
@@ -46,6 +48,6 @@ def neighbour_pairs(positions: Any, radii: Any, cutoff: float = 0.0,
                 "neighbour_pairs: radii must be > 0 m, positions 2D or 3D, and each period "
                 "at least twice max(2 r_max, cutoff) + skin")
         capacity = int(npairs)
-    out = pairs[:, :npairs].T.astype(np.int64) - 1
-    order = np.lexsort((out[:, 1], out[:, 0]))
-    return out[order]
+    out = pairs[:, :npairs].T.astype(np.int64)          # sorted by (i, j) in the core
+    out -= 1
+    return out
