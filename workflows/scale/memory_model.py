@@ -41,13 +41,17 @@ def stage_model(res: dict[str, Any]) -> list[tuple[str, str, float]]:
         ("core: mass, inv_m, inv_r, inv_j", f"{24 + (8 if ns else 0)}",
          n * (24 + (8 if ns else 0))),
         ("core: xref, f, tq", f"{(2 * nd + ns) * 8}", n * (2 * nd + ns) * 8),
-        ("core: per-thread f, tq (nd + ns, n, threads), threads > 1",
-         f"{(nd + ns) * 8 * t if t > 1 else 0}", n * (nd + ns) * 8 * t if t > 1 else 0),
+        ("core: spill buffers of the thread blocks, threads > 1 (about two cell planes "
+         "per block boundary)", "(nd + ns) 8 (threads - 1) 2 plane/n",
+         (nd + ns) * 8 * (t - 1) * 2 * res.get("stage_plane", 0)),
         ("core: cell grid start (cells + 1), items, cell_of", "4 cells/n + 8",
          4 * (cells + 1) + 8 * n),
         ("core: neighbour list start, items (touched entries)", "4 + 4 pairs/n",
          4 * (n + 1) + 4 * p),
-        ("core: pair_k, pair_d per listed pair", "16 pairs/n", 16 * p),
+        ("core: each thread's rows while the list is built, threads > 1", "4 pairs/n",
+         4 * p if t > 1 else 0),
+        ("core: pair_k, pair_d per listed pair (none when all radii are equal)",
+         "16 pairs/n or 0", 0 if res.get("alike") else 16 * p),
         ("core: transients (grid fill, settled-test touch mask)", "max(4 cells/n, 4)",
          4 * max(cells, n)),
     ]
@@ -61,10 +65,11 @@ def contact_model(res: dict[str, Any]) -> list[tuple[str, str, float]]:
     n, m = res["n"], res["contact_candidates"]
     return [
         ("neighbour_pairs: position copies (2), radii copy", "56", 56 * n),
-        ("neighbour_pairs: pairs buffer (2, 8 n) int32, zero-filled by f2py", "64", 64 * n),
-        ("neighbour_pairs: int64 pairs, lexsort order, sorted copy", "40 m/n", 40 * m),
-        ("touching_pairs: pairs, x[j], x[i], x[j] - x[i] (the later peak)", "88 m/n + 8",
-         88 * m + 8 * n),
+        ("neighbour_pairs: pairs buffer (2, 6 n) int32 (3D; 3 n in 2D), zero-filled by f2py",
+         "48", (48 if res["dim"] == 3 else 24) * n),
+        ("neighbour_pairs: int64 pairs (the core sorts them)", "16 m/n", 16 * m),
+        ("touching_pairs: pairs, touching mask, the touching pairs (gaps in chunks)",
+         "33 m/n", 33 * m),
     ]
 
 

@@ -151,6 +151,13 @@ def replay_contacts(pack: Any) -> float:
     return contacts_per_particle(pack.positions, pack.radii, pack.scene.domain)
 
 
+def plane_particles(positions: Any, reach: float, n: int) -> float:
+    """Particles per horizontal plane of grid cells (the core's cells are at least
+    ``reach`` high): what a thread block's spill buffers span, about two planes."""
+    height = float(positions[:, -1].max() - positions[:, -1].min())
+    return n / (math.floor(height / reach) + 1.0)
+
+
 def pack_arrays(pack: Any) -> dict[str, int]:
     """Bytes of the pack's own arrays."""
     arrays = {"positions": pack.positions, "velocities": pack.velocities,
@@ -197,6 +204,8 @@ def child(floor: float, seed: int, threads: int) -> dict[str, Any]:
         "stage_n": int(held.size), "stage_held": int(np.count_nonzero(held)),
         "stage_pairs": list_pairs(pack, index, held),
         "stage_cells": grid_cells(pack.positions[index], reach, int(held.size)),
+        "stage_plane": plane_particles(pack.positions[index], reach, int(held.size)),
+        "alike": bool(pack.radii.min() == pack.radii.max()),
         "active_zone": not isinstance(index, slice),
         "contact_candidates": int(len(touching)),
         "estimate": {"n": est.n_particles, "memory_bytes": est.memory_bytes,

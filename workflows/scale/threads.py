@@ -46,21 +46,25 @@ MARK = "THREADS-RESULT "
 #: Native frames (a piece of the symbol) -> category. gfortran names module routines
 #: __<module>_MOD_<routine> and internal procedures <name>.<k>. The stage's routines
 #: count only under the core's settle (the contact count at the end also builds a grid).
-#: A routine the compiler inlined (-O3 with LTO: advance and all_touching into settle,
-#: the wall loop into compute_forces) has no frame: its samples go to its caller.
+#: A routine the compiler inlined (-O3 with LTO: pair_row into block_forces, advance and
+#: all_touching into settle's parallel region) has no frame: its samples go to its caller.
 STAGE_RULES = (
-    ("pair_row", "pair loop (pair_row)"),
+    ("pair_row", "pair loop (block_forces: pair_row, gravity, drag)"),
+    ("block_forces", "pair loop (block_forces: pair_row, gravity, drag)"),
     ("wall_contact", "walls (wall_contacts)"),
     ("_MOD_advance", "update (advance)"),
-    ("grid_build", "list rebuilds (grid, list, coefficients)"),
-    ("neighbour_list_build", "list rebuilds (grid, list, coefficients)"),
-    ("pair_coefficients", "list rebuilds (grid, list, coefficients)"),
-    ("rebuild.", "list rebuilds (grid, list, coefficients)"),
+    ("grid_build", "list rebuilds (grid, rows, coefficients)"),
+    ("neighbour_rows", "list rebuilds (grid, rows, coefficients)"),
+    ("neighbour_list_build", "list rebuilds (grid, rows, coefficients)"),
+    ("row_coefficients", "list rebuilds (grid, rows, coefficients)"),
+    ("rebuild.", "list rebuilds (grid, rows, coefficients)"),
+    ("settle_block", "list rebuilds (grid, rows, coefficients)"),
+    ("split_by_work", "list rebuilds (grid, rows, coefficients)"),
     ("kinetic_energy", "kinetic energy and settled tests"),
     ("all_touching", "kinetic energy and settled tests"),
-    ("compute_forces", "compute_forces itself (gravity, drag, wall tests, thread sums)"),
-    ("GOMP_", "OpenMP runtime"),
-    ("gomp_", "OpenMP runtime"),
+    ("add_spills", "spill sums of the thread blocks"),
+    ("GOMP_", "OpenMP runtime (barriers, waits)"),
+    ("gomp_", "OpenMP runtime (barriers, waits)"),
     ("_MOD_settle", "settle itself (inlined: advance, settled test, loop)"),
     ("f2py_rout__core_settle", "settle itself (inlined: advance, settled test, loop)"),
 )
