@@ -418,6 +418,17 @@
     step_overlap = b%overlap
   end subroutine compute_forces
 
+  !> Half of each axis' period (huge on open axes): the minimum image of a separation dx
+  !> is dx - L where dx > L/2 and dx + L where dx < -L/2. One correction suffices, and
+  !> costs no rounding call: positions are wrapped into [0, L) at every list build and
+  !> move less than skin / 2 before the next, so |dx| < L + skin < 3 L / 2.
+  pure function minimum_image_bounds(p) result(half_period)
+    type(settle_params), intent(in) :: p
+    real(dp) :: half_period(nd)
+    half_period = huge(1.0_dp)
+    where (p%period(1:nd) > 0.0_dp) half_period = 0.5_dp * p%period(1:nd)
+  end function minimum_image_bounds
+
   !> Whether every moving particle 1..nm touches a particle (moving or held) or a wall.
   function all_touching(p, n, nm, x, r, nl) result(all_touch)
     type(settle_params), intent(in) :: p
@@ -427,12 +438,11 @@
     logical :: all_touch
     logical, allocatable :: touch(:)
     integer :: i, j, k, axis
-    real(dp) :: dx(nd), inv_period(nd)
+    real(dp) :: dx(nd), half_period(nd)
 
     allocate(touch(n))
     touch = .false.
-    inv_period = 0.0_dp
-    where (p%period(1:nd) > 0.0_dp) inv_period = 1.0_dp / p%period(1:nd)
+    half_period = minimum_image_bounds(p)
     do i = 1, nm
       if (x(nd, i) < r(i)) touch(i) = .true.
       if (p%cylinder) then
@@ -446,7 +456,8 @@
       do k = nl%start(i), nl%start(i + 1) - 1
         j = nl%items(k)
         dx = x(:, j) - x(:, i)
-        if (p%periodic) dx = dx - p%period(1:nd) * anint(dx * inv_period)
+        if (p%periodic) dx = dx - merge(p%period(1:nd), &
+          merge(-p%period(1:nd), 0.0_dp, dx < -half_period), dx > half_period)
         if (sum(dx * dx) < (r(i) + r(j))**2) then
           touch(i) = .true.
           touch(j) = .true.
@@ -652,13 +663,9 @@
     real(dp) :: cd2(chunk)
     real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), nvec(nd), dv(nd), u(nd), fi(nd), fvec(nd), &
                 mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, fnear, rc2, overlap, kc, dc, &
-                inv_period(nd)
+                half_period(nd)
 
-    ! Minimum image without a division per pair: anint(dx / L) is 0 on open axes.
-    inv_period = 0.0_dp
-    if (p%periodic) then
-      where (p%period(1:nd) > 0.0_dp) inv_period = 1.0_dp / p%period(1:nd)
-    end if
+    half_period = minimum_image_bounds(p)
     ri = r(i)
     xi = x(:, i)
     vi = v(:, i)
@@ -674,7 +681,8 @@
       do k = k0, min(kend, k0 + chunk - 1)
         j = items(k)
         dx = x(:, j) - xi
-        if (p%periodic) dx = dx - p%period(1:nd) * anint(dx * inv_period)
+        if (p%periodic) dx = dx - merge(p%period(1:nd), &
+          merge(-p%period(1:nd), 0.0_dp, dx < -half_period), dx > half_period)
         d2 = sum(dx * dx)
         rs = ri + r(j)
         ck(nc + 1) = k
@@ -685,7 +693,8 @@
         k = ck(c)
         j = items(k)
         dx = x(:, j) - xi
-        if (p%periodic) dx = dx - p%period(1:nd) * anint(dx * inv_period)
+        if (p%periodic) dx = dx - merge(p%period(1:nd), &
+          merge(-p%period(1:nd), 0.0_dp, dx < -half_period), dx > half_period)
         d2 = cd2(c)
         rj = r(j)
         rs = ri + rj
@@ -728,7 +737,8 @@
       do k = start(i), kend
         j = items(k)
         dx = x(:, j) - xi
-        if (p%periodic) dx = dx - p%period(1:nd) * anint(dx * inv_period)
+        if (p%periodic) dx = dx - merge(p%period(1:nd), &
+          merge(-p%period(1:nd), 0.0_dp, dx < -half_period), dx > half_period)
         d2 = sum(dx * dx)
         if (d2 < rc2) then
           d = sqrt(d2)
