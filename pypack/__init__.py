@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from .packing.generate import generate
     from .packing.records import Pack, PackInfo, StageState
     from .scene.container import Scene
+    from .study.cells import cell_pack
     from .study.run import open_study, run_study
 
 #: Public name -> the module that defines it (a subpackage: the name is the module).
@@ -38,13 +39,14 @@ _LAZY = {
     "generate": ".packing.generate",
     "Pack": ".packing.records", "PackInfo": ".packing.records",
     "StageState": ".packing.records", "State": ".native.state", "Scene": ".scene.container",
-    "open_study": ".study.run", "run_study": ".study.run",
+    "open_study": ".study.run", "run_study": ".study.run", "cell_pack": ".study.cells",
 }
 
 __all__ = [
     "ConfirmationRequired", "OutputError", "Pack", "PackInfo", "ParameterError",
     "PypackError", "RSASaturationError", "RunInterrupted", "Scene", "StageState", "State",
-    "UnsettledPackWarning", "UnstableStepError", "__version__", "analysis", "export",
+    "UnsettledPackWarning", "UnstableStepError", "__version__", "analysis", "cell_pack",
+    "export",
     "generate", "neighbour_pairs", "open_study", "run_study", "simulate",
 ]
 

@@ -61,11 +61,35 @@ def _threads(text: str) -> int | str:
     return value
 
 
+def _say(args: argparse.Namespace, text: str) -> None:
+    """A line of the command's normal output (not with --quiet)."""
+    if not args.quiet:
+        print(text, flush=True)
+
+
+def _detail(args: argparse.Namespace, text: str) -> None:
+    """A line of detail (only with --verbose)."""
+    if args.verbose:
+        print(text, flush=True)
+
+
+def _wrote(args: argparse.Namespace, path: Any, what: str = "") -> None:
+    """The result: ``wrote PATH (what)``, or with --quiet the path alone."""
+    print(path if args.quiet else f"wrote {path}{f' ({what})' if what else ''}", flush=True)
+
+
 def _cmd_pack(args: argparse.Namespace) -> int:
+    from .files import durable
     from .files.durable import OutputError, check_output, same_file
     from .files.schema import pack_size_bound
     from .scene.container import Scene
 
+    if args.output:
+        durable.check_suffix("pypack pack", "-o", args.output, durable.NETCDF_SUFFIXES,
+                             "a netCDF pack file")
+    if args.plot:
+        durable.check_suffix("pypack pack", "--plot", args.plot, durable.image_suffixes(),
+                             "an image in a format matplotlib writes (.png, .pdf, .svg, ...)")
     scene = Scene.from_toml(args.scene)
     if args.rotations is not None:
         scene = scene.replace(**{"dynamics.rotations": args.rotations == "on"})
@@ -101,27 +125,33 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
         from .native.threads import resolve_threads
 
         args.threads = resolve_threads("auto")
-        print(f"threads: auto -> {args.threads} (the cores free now)", flush=True)
+        _say(args, f"threads: auto -> {args.threads} (the cores free now)")
     est = estimate(scene, args.threads)
     if needs_speed([est]):            # measured once per build, then stored
         est = estimate(scene, args.threads,
                        speed=measured_speed(scene.domain.dimension, args.threads))
-    print(est, flush=True)
+    _say(args, str(est))
+    _detail(args, f"  from {est.speed / 1e6:.2f} M particle-steps/s ("
+            f"{'measured' if est.speed_measured else 'nominal'}), dt = {est.dt:.3g} s")
     check_cost(est, yes=args.yes)
-    pack = generate(scene, seed=args.seed, progress=not args.quiet, threads=args.threads,
-                    cost=est)           # checked here: generate() does not check again
+    pack = generate(scene, seed=args.seed, threads=args.threads, cost=est,
+                    progress=not (args.quiet or args.verbose),   # verbose: a line per stage
+                    on_stage=(lambda st: _stage_line(st, scene)) if args.verbose else None)
     info = pack.info
     dim = scene.domain.dimension
     unit = "m^2" if dim == 2 else "m^3"
-    print(f"phi = {pack.phi:.4f}   (packing density below H_d = {scene.domain.height:g} m, "
-          f"{'disc areas' if dim == 2 else 'sphere volumes'} per {unit})")
-    print(f"N = {info['n_particles']} particles, {info['n_layers']} layers, bed height "
-          f"{info['height']:.4f} m ({scene.layers.stop} rule), max(z + r) = "
-          f"{info['height_max']:.4f} m")
-    print(f"{info['steps']} steps of dt = {info['dt']:.3g} s, max overlap "
-          f"{info['max_overlap']:.2e} r; wall time {info['wall_time_s']:.2f} s "
-          f"({info['particle_steps'] / max(info['wall_time_s'], 1e-12) / 1e6:.2f} M "
-          "particle-steps/s)")
+    if args.quiet and not (args.output or args.plot):
+        print(f"phi = {pack.phi:.4f}")          # the result, when no file is written
+    _say(args, f"phi = {pack.phi:.4f}   (packing density below H_d = "
+               f"{scene.domain.height:g} m, {'disc areas' if dim == 2 else 'sphere volumes'} "
+               f"per {unit})")
+    _say(args, f"N = {info['n_particles']} particles, {info['n_layers']} layers, bed height "
+               f"{info['height']:.4f} m ({scene.layers.stop} rule), max(z + r) = "
+               f"{info['height_max']:.4f} m")
+    _say(args, f"{info['steps']} steps of dt = {info['dt']:.3g} s, max overlap "
+               f"{info['max_overlap']:.2e} r; wall time {info['wall_time_s']:.2f} s "
+               f"({info['particle_steps'] / max(info['wall_time_s'], 1e-12) / 1e6:.2f} M "
+               "particle-steps/s)")
     if args.output:
         # A signal waits for the end of the write: it never raises inside netCDF I/O.
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _StopSignals.ALL)
@@ -130,13 +160,21 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
             args.written.append(args.output)
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
-        print(f"wrote {args.output}")
+        _wrote(args, args.output)
     if args.plot:
         from .plot import save_pack_figure
         save_pack_figure(pack, args.plot, color_by=args.color_by)
         args.written.append(args.plot)
-        print(f"wrote {args.plot}")
+        _wrote(args, args.plot)
     return 0
+
+
+def _stage_line(st: Any, scene: Any) -> None:
+    """The line ``pypack pack -v`` prints after each settling stage."""
+    print(f"layer {st.stage + 1}: +{st.added} particles ({st.tries} tries), bed height "
+          f"{st.height:.4f} m, max(z + r) {st.height_max:.4f} m, kinetic energy "
+          f"{st.kinetic_energy:.3g} J, {st.steps} steps, max overlap {st.max_overlap:.2e} r, "
+          f"{st.wall_time:.2f} s" + (" (last layer)" if st.final else ""), flush=True)
 
 
 def _study_inputs(path: str) -> list[str]:
@@ -163,10 +201,11 @@ def _study_inputs(path: str) -> list[str]:
 def _cmd_study(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .files.durable import OutputError, check_output
+    from .files.durable import NETCDF_SUFFIXES, OutputError, check_output, check_suffix
     from .files.schema import pack_size_bound
     from .study import Study, parts_dir, run_study, summary
 
+    check_suffix("pypack study", "-o", args.output, NETCDF_SUFFIXES, "a netCDF study file")
     inputs = _study_inputs(args.study)
     study = Study.from_toml(args.study)
     if args.fast:
@@ -180,9 +219,15 @@ def _cmd_study(args: argparse.Namespace) -> int:
     scenes = {c.index: c.scene for c in cells}
     ds = run_study(study, args.output, workers=args.workers, scheduler=args.scheduler,
                    resume=args.resume, threads=args.threads,
-                   confirm=lambda todo: _confirm_study(args, scenes, todo))
-    s = summary(ds)
+                   confirm=lambda todo: _confirm_study(args, scenes, todo),
+                   log=_study_log(args), progress=not (args.quiet or args.verbose),
+                   on_pack=(lambda task, part: _pack_line(task, part)) if args.verbose
+                   else None)
     total = float(ds.wall_time.sum())
+    if args.quiet:
+        _wrote(args, args.output)
+        return 0
+    s = summary(ds)
     print(f"wrote {args.output}: {int(ds.phi.size)} packs, {total:.1f} s of pack wall time "
           f"in all")
     dims = [d for d in ds.phi.dims if d != "pack"]
@@ -195,6 +240,28 @@ def _cmd_study(args: argparse.Namespace) -> int:
         print(f"  {label}: phi = {float(cell['mean']):.4f} {spread}, "
               f"{float(cell['wall_time']):.1f} s per pack")
     return 0
+
+
+def _study_log(args: argparse.Namespace) -> Callable[[str], None] | None:
+    """The study's messages: all of them (None: the study's own, beside its progress
+    bar), or with --quiet its warnings only."""
+    def log(message: str) -> None:
+        if message.startswith("warning"):
+            with contextlib.suppress(OSError):     # a closed terminal: the study goes on
+                _log(message)
+    return log if args.quiet else None
+
+
+def _pack_line(task: Any, part: Any) -> None:
+    """The line ``pypack study -v`` prints for each finished pack."""
+    import json
+
+    info = json.loads(part.attrs["info_json"])
+    cell = f" ({task.where})" if task.where else ""
+    with contextlib.suppress(OSError):     # a closed terminal: the study goes on
+        print(f"pack {task.name}{cell}: phi = {float(part['phi'].values):.4f}, "
+              f"N = {info['n_particles']}, {info['n_layers']} layers, "
+              f"{info['wall_time_s']:.2f} s", flush=True)
 
 
 def _confirm_study(args: argparse.Namespace, scenes: dict[Any, Any], todo: list[Any]) -> None:
@@ -219,7 +286,7 @@ def _confirm_study(args: argparse.Namespace, scenes: dict[Any, Any], todo: list[
         ests = per_pack({d: measured_speed(d, args.threads) for d in
                          {scenes[i].domain.dimension for i in counts}})
     line = describe_cost(ests, workers=args.workers)
-    print(line if line.startswith("estimate") else f"estimate: {line}", flush=True)
+    _say(args, line if line.startswith("estimate") else f"estimate: {line}")
     check_cost(ests, workers=args.workers, yes=args.yes)
 
 
@@ -229,8 +296,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     ds = open_pypack_dataset(args.study, "study")
     out = check_report_folder(args.output, inputs=(args.study,))
+    dims = [f"{d} ({ds.sizes[d]})" for d in ds.phi.dims if d != "pack"]
+    _detail(args, f"read {args.study}: {int(ds.phi.size)} packs, dimensions "
+                  f"{', '.join(dims) or '(one cell)'} and pack ({ds.sizes['pack']})")
     for path in write_report(ds, out):
-        print(f"wrote {path}")
+        _wrote(args, path)
     return 0
 
 
@@ -250,7 +320,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench.benchmark import format_table, run_bench
 
-    rows = run_bench(quick=args.quick, repeats=args.repeats, progress=sys.stderr.isatty())
+    progress = args.verbose or (sys.stderr.isatty() and not args.quiet)
+    rows = run_bench(quick=args.quick, repeats=args.repeats, progress=progress)
     print(format_table(rows))
     return 0
 
@@ -282,8 +353,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", help="scene TOML file (SI units)")
     p.add_argument("--seed", type=seed, default=0, help="random seed, an integer >= 0 "
                                                         "(default 0)")
-    p.add_argument("-o", "--output", help="write the pack to this netCDF file")
-    p.add_argument("--plot", help="draw the pack into this PNG file")
+    p.add_argument("-o", "--output", help="write the pack to this netCDF file (.nc)")
+    p.add_argument("--plot", help="draw the pack into this image file (.png, or another "
+                                  "format matplotlib writes: .pdf, .svg, ...)")
     p.add_argument("--color-by", choices=("radius", "layer", "height"), default=None,
                    help="colour of the particles in --plot: radius, layer or height "
                         "(default: height for a cylinder's top view, radius otherwise; "
@@ -296,7 +368,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "dt = t_c/3.2 (docs/performance.md, \"Scene.fast() re-derived\")")
     p.add_argument("--threads", type=_threads, default=1,
                    help='OpenMP threads, >= 1, or "auto": the cores free now (default 1)')
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.add_argument("--yes", action="store_true",
                    help="run even if the estimate is above an hour")
     p.set_defaults(func=_cmd_pack)
@@ -308,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "The cost estimate is printed first; a study estimated "
                                     "above an hour needs --yes.")
     st.add_argument("study", help="study TOML file")
-    st.add_argument("-o", "--output", required=True, help="the ensemble netCDF file")
+    st.add_argument("-o", "--output", required=True, help="the ensemble netCDF file (.nc)")
     st.add_argument("--workers", type=positive, default=1,
                     help="local worker processes, >= 1 (default 1)")
     st.add_argument("--scheduler", help="Dask scheduler address (runs on that cluster)")
@@ -346,7 +417,19 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--repeats", type=positive, default=3,
                    help="repeats per figure (median), >= 1")
     b.set_defaults(func=_cmd_bench)
+    for command in sub.choices.values():     # -q/-v on every command
+        _add_verbosity(command)
     return parser
+
+
+def _add_verbosity(parser: argparse.ArgumentParser) -> None:
+    """``-q/--quiet`` and ``-v/--verbose``, one or the other."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("-q", "--quiet", action="store_true",
+                       help="print only errors, warnings and the result (the path written)")
+    group.add_argument("-v", "--verbose", action="store_true",
+                       help="print more detail (pack: a line per layer; study: a line per "
+                            "pack)")
 
 
 def _show_warning(message: Warning | str, category: type[Warning], filename: str,

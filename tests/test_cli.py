@@ -188,24 +188,42 @@ def test_a_text_file_given_as_a_pack(files: Path) -> None:
 
 @pytest.mark.parametrize("spelling", ["scene.toml", "./sub/../scene.toml", "link.toml"])
 def test_pack_output_that_is_the_input(files: Path, spelling: str) -> None:
+    """A TOML input named as -o is refused by its suffix; a scene whose own name ends in
+    .nc (every spelling of it) by the input check."""
     (files / "sub").mkdir()
     (files / "link.toml").symlink_to(files / "scene.toml")
     line = one_error(cli("pack", "scene.toml", "-o", spelling, cwd=files))
-    assert "it is the input scene.toml; writing it would destroy the input" in line
+    assert "pypack pack writes a netCDF pack file" in line and "'.toml'" in line
     assert (files / "scene.toml").read_text() == SCENE
+    (files / "scene.nc").write_text(SCENE)
+    odd = spelling.replace("scene.toml", "scene.nc").replace("link.toml", "link.nc")
+    if odd == "link.nc":
+        (files / "link.nc").symlink_to(files / "scene.nc")
+    line = one_error(cli("pack", "scene.nc", "-o", odd, cwd=files))
+    assert "it is the input scene.nc; writing it would destroy the input" in line
+    assert (files / "scene.nc").read_text() == SCENE
 
 
 def test_plot_and_output_of_the_same_file(files: Path) -> None:
-    assert one_error(cli("pack", "scene.toml", "-o", "p.out", "--plot", "./p.out",
-                         cwd=files)) == "pypack: error: -o and --plot name the same file p.out"
+    """-o (netCDF) and --plot (an image) can never name one file: their suffixes differ."""
+    line = one_error(cli("pack", "scene.toml", "-o", "p.nc", "--plot", "./p.nc", cwd=files))
+    assert line.startswith("pypack: error: --plot ./p.nc: pypack pack writes an image")
     line = one_error(cli("pack", "scene.toml", "--plot", "scene.toml", cwd=files))
-    assert "cannot write scene.toml: it is the input scene.toml" in line
+    assert "--plot scene.toml" in line and "'.toml'" in line
+    (files / "scene.png").write_text(SCENE)          # a scene with an image's name
+    line = one_error(cli("pack", "scene.png", "--plot", "scene.png", cwd=files))
+    assert "cannot write scene.png: it is the input scene.png" in line
+    assert not list(files.glob("p.nc*"))
 
 
 def test_study_output_that_is_an_input(files: Path) -> None:
     for out in ("study.toml", "scene.toml"):
         line = one_error(cli("study", "study.toml", "-o", out, cwd=files))
-        assert f"cannot write {out}: it is the input" in line
+        assert f"-o {out}: pypack study writes a netCDF study file" in line
+    (files / "study.nc").write_text(STUDY)           # a study TOML with a netCDF name
+    line = one_error(cli("study", "study.nc", "-o", "study.nc", cwd=files))
+    assert "cannot write study.nc: it is the input" in line
+    assert (files / "study.nc").read_text() == STUDY
     assert (files / "study.toml").read_text() == STUDY
     assert (files / "scene.toml").read_text() == SCENE
 
@@ -260,7 +278,7 @@ def test_full_disk_is_refused_before_computing(files: Path, tmp_path: Path) -> N
 # ------------------------------------------------------- estimate, --yes, warnings, Ctrl-C
 
 def test_pack_prints_the_estimate_first_and_writes(files: Path) -> None:
-    proc = cli("pack", "scene.toml", "-q", "-o", "out/pack.nc", cwd=files)
+    proc = cli("pack", "scene.toml", "-o", "out/pack.nc", cwd=files)
     assert proc.returncode == 0, proc.stderr
     first = proc.stdout.splitlines()[0]
     assert first.startswith("estimate: ~") and "particles" in first and " s" in first
@@ -289,7 +307,7 @@ def test_a_long_run_needs_yes(files: Path, monkeypatch: pytest.MonkeyPatch) -> N
     proc = cli("pack", _long_scene(files), cwd=files)
     line = one_error(proc)
     assert "--yes" in line and proc.stdout.startswith("estimate: ~")
-    started = subprocess.Popen([*PYPACK, "pack", str(_long_scene(files)), "--yes", "-q"],
+    started = subprocess.Popen([*PYPACK, "pack", str(_long_scene(files)), "--yes"],
                                cwd=files, env=env, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     try:
@@ -327,7 +345,7 @@ def _interrupt(args: list[str], cwd: Path, ready: str, started: float = 0.5
 
 def test_ctrl_c_in_pack_exits_130_with_one_line(files: Path) -> None:
     (files / "slow.toml").write_text(SCENE.replace("settle_time = 0.5", "settle_time = 20.0"))
-    proc = _interrupt(["pack", "slow.toml", "-q", "-o", "slow.nc"], files, "estimate")
+    proc = _interrupt(["pack", "slow.toml", "-o", "slow.nc"], files, "estimate")
     assert proc.returncode == 130, proc.stderr
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().splitlines()[-1].startswith("pypack: interrupted")

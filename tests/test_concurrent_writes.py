@@ -317,9 +317,9 @@ def test_a_second_pypack_pack_on_the_same_output_is_refused(tmp_path: Path,
     (tmp_path / "tall.toml").write_text(tall)
     (tmp_path / "scene.toml").write_text(SCENE)
     out = tmp_path / "same.nc"
-    first = spawn([*PYPACK, "pack", "tall.toml", "-o", "same.nc", "-q"], cwd=tmp_path, **PIPED)
+    first = spawn([*PYPACK, "pack", "tall.toml", "-o", "same.nc"], cwd=tmp_path, **PIPED)
     wait_for(lambda: lock_path(out).exists(), proc=first)
-    second = spawn([*PYPACK, "pack", "scene.toml", "-o", "same.nc", "-q"], cwd=tmp_path, **PIPED)
+    second = spawn([*PYPACK, "pack", "scene.toml", "-o", "same.nc"], cwd=tmp_path, **PIPED)
     out2, err2 = second.communicate(timeout=TIMEOUT)
     assert first.poll() is None, "the first run ended before the second one asked for the lock"
     line = one_error(subprocess.CompletedProcess(second.args, second.returncode, out2, err2))

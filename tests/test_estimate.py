@@ -210,8 +210,11 @@ def test_small_pack_is_not_measured(cache: Path, monkeypatch: pytest.MonkeyPatch
     s = small_scene(2)
     est = E.estimate(s)
     assert not S.needs_speed([est])
-    assert not est.speed_measured and est.speed == E.FLOOR_SPEED
-    assert f"at most ~{E.format_seconds(est.time_s)} (speed not measured)" in str(est)
+    assert not est.speed_measured and est.speed == E.NOMINAL_SPEED[2]
+    low, high = est.particle_steps / (3.0 * 8.0e6), est.particle_steps / (0.25 * 8.0e6)
+    assert est.time_range == pytest.approx((low, high))
+    assert (f"~{E.format_seconds(est.time_s)} ({E.format_seconds(low)} - "
+            f"{E.format_seconds(high)}, speed not measured)") in str(est)
     pack = pypack.generate(s, 0)
     assert pack.info["n_particles"] <= est.n_particles
 
@@ -227,14 +230,20 @@ def test_a_given_speed_is_the_estimates_and_a_bad_one_is_named(cache: Path) -> N
 
 
 def test_the_library_never_measures(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """generate() of a scene whose work is above the floor's hour, with no stored speed,
-    asks for confirmation (the time at the floor speed) instead of running a benchmark."""
+    """generate() of a scene that could take above an hour on a slow machine, with no
+    stored speed, asks for confirmation (judged at the slow end of the nominal range)
+    instead of running a benchmark; one whose nominal time is well within the hour
+    but whose slow end is not asks too."""
     monkeypatch.setattr(S, "measure_speed", _no_measuring)
-    big = example_scene("5.3")
+    big = example_scene("5.3").replace(**{"domain.length": 2.5, "domain.width": 2.5})
     est = E.estimate(big)
     assert S.needs_speed([est]) and not est.speed_measured
-    with pytest.raises(ConfirmationRequired, match="speed not measured"):
+    assert est.time_s < E.CONFIRM_SECONDS < est.time_range[1]
+    with pytest.raises(ConfirmationRequired, match="which may be above the 60 min.*speed "
+                                                   "was not measured"):
         pypack.generate(big, 0)
+    small = example_scene("5.3")               # its slow end is within the hour
+    assert E.estimate(small).time_range[1] < E.CONFIRM_SECONDS
 
 
 def test_measured_speed_is_plausible(cache: Path) -> None:

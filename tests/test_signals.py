@@ -133,7 +133,7 @@ def test_term_stops_a_study_as_ctrl_c_does(tmp_path, spawn, long_study,
 def test_term_stops_a_pack_and_writes_nothing(tmp_path, spawn):
     (tmp_path / "slow.toml").write_text(SCENE.replace("settle_time = 0.5",
                                                       "settle_time = 20.0"))
-    proc = spawn([sys.executable, "-m", "pypack", "pack", "slow.toml", "-q", "-o", "slow.nc"],
+    proc = spawn([sys.executable, "-m", "pypack", "pack", "slow.toml", "-o", "slow.nc"],
                  cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                  preexec_fn=default_signals)
     assert "estimate" in proc.stdout.readline()

@@ -68,7 +68,7 @@ def test_threads_wait_passively_unless_the_user_chose_a_policy() -> None:
 def test_the_command_line_takes_auto_and_names_a_bad_count(tmp_path: Path) -> None:
     scene = tmp_path / "scene.toml"
     scene.write_text(small_scene(2).to_toml(), encoding="utf-8")
-    pypack_cmd = [sys.executable, "-m", "pypack", "pack", str(scene), "-q"]
+    pypack_cmd = [sys.executable, "-m", "pypack", "pack", str(scene)]
     out = subprocess.run(pypack_cmd + ["--threads", "auto"], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr

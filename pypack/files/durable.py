@@ -16,12 +16,12 @@ import os
 import secrets
 import shutil
 import tempfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 import xarray as xr
 
-from ..errors import OutputError
+from ..errors import OutputError, ParameterError
 from ..formats import cause, discard
 
 
@@ -277,3 +277,30 @@ def check_output(path: str | os.PathLike[str], *, inputs: Iterable[str | os.Path
             f"cannot write {target}: not enough free space on its file system "
             f"({_size_text(free)} free, the output needs about {_size_text(size)})")
     return target
+
+
+#: The suffixes of the netCDF files that ``pypack pack -o`` and ``pypack study -o`` write.
+NETCDF_SUFFIXES = (".nc",)
+
+
+def check_suffix(command: str, option: str, path: str, allowed: Sequence[str],
+                  writes: str) -> None:
+    """Refuse an output whose suffix is not one of ``allowed``: ``writes`` names the
+    format the command would write (ParameterError, one line)."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in allowed:
+        found = f"the suffix {suffix!r}" if suffix else "no suffix"
+        stem = Path(path).stem if suffix else Path(path).name
+        raise ParameterError(f"{option} {path}: {command} writes {writes}, but the name "
+                             f"has {found}; name the file with "
+                             + (f"the suffix {allowed[0]}" if len(allowed) == 1 else
+                                f"one of the suffixes {', '.join(allowed)}")
+                             + f" (e.g. {stem}{allowed[0]})")
+
+
+def image_suffixes() -> tuple[str, ...]:
+    """The image formats matplotlib writes (png first), as suffixes."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    found = sorted(f".{k}" for k in FigureCanvasBase.get_supported_filetypes())
+    return (".png", *(k for k in found if k != ".png"))

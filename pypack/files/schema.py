@@ -37,6 +37,7 @@ from .._version import __version__
 from ..errors import ParameterError
 from ..formats import cause, describe, head, is_netcdf
 from ..scene.container import Scene
+from .cf import from_cf
 
 AXES = ("x", "y", "z")
 REFERENCE = ("A. M. Campello and K. R. Cassares, Rapid generation of particle packs at "
@@ -144,7 +145,7 @@ _READERS = {"pack": "`pypack export` (or pypack.Pack.from_netcdf)",
 _WRITERS = {"pack": "`pypack pack -o`", "study": "`pypack study`"}
 _REQUIRED = {
     "pack": ("x", "y", "vx", "vy", "radius", "layer_index", *("layer_" + k for k in _LAYER_VARS)),
-    "study": ("n_particles", "n_layers", "wall_time", "x", "y", "z", "radius", "layer_index",
+    "study": ("n_particles", "n_layers", "wall_time", "x", "y", "radius", "layer_index",
               "scene_toml", "dimension"),
 }
 
@@ -207,7 +208,9 @@ def open_pypack_dataset(path: str | os.PathLike[str], kind: str) -> xr.Dataset:
 
     Returns
     -------
-    xarray.Dataset, every variable read (and its checksum verified), the file closed.
+    xarray.Dataset, every variable read (and its checksum verified), the file closed; a
+    study in the view of :func:`pypack.files.cf.from_cf` (each sweep indexed by its
+    values, booleans as bool), whether written in the CF forms or before them.
 
     Raises
     ------
@@ -239,11 +242,12 @@ def open_pypack_dataset(path: str | os.PathLike[str], kind: str) -> xr.Dataset:
             titled = f"; its title: {title!r}" if title and not ours else ""
             raise ParameterError(f"{target}: not a pypack {kind} file ({by}{lacks}{titled})")
         try:
-            return ds.load()
+            ds = ds.load()
         except (OSError, RuntimeError, ValueError) as exc:
             raise ParameterError(
                 f"{target}: damaged netCDF file: its data cannot be read ({exc}); the file "
                 "was cut short or changed after it was written") from None
+    return from_cf(ds) if kind == "study" else ds
 
 
 def read_pack_fields(path: str | os.PathLike[str]) -> dict[str, Any]:

@@ -6,7 +6,9 @@ memory and the wall time on this build; :func:`check_cost` refuses a run that ca
 (memory, the compiled core's 32-bit counters) and asks for confirmation above an hour.
 :func:`pypack.generate` calls both first, unless its caller has (the command line does).
 The speed is a number the caller brings, measured by :mod:`pypack.bench.speed` (the
-library runs no benchmark); without one, the stored measurement or a nominal floor.
+library runs no benchmark); without one, the stored measurement, else a nominal speed:
+the time is then a best guess with its range over the machines pypack runs on
+(NOMINAL_SPEED, SPEED_SPREAD), and the guard judges it by the range's slow end.
 
 The counts are upper estimates. The bed is taken to reach the densest packing of the
 paper's reference bounds (docs/model.md §5: 0.9069 for discs in 2D, 0.7405 for spheres in
@@ -66,10 +68,23 @@ INT32_MAX = 2**31 - 1
 
 #: Runs estimated above this wall time (packs and workers counted) need confirmation, s.
 CONFIRM_SECONDS = 3600.0
-#: Slowest speed assumed when no speed was measured, particle-steps per second: far below
-#: this build's (several million per second on one core). Work below
-#: CONFIRM_SECONDS x this is within an hour however slow the machine, and is not measured.
-FLOOR_SPEED = 1.0e5
+#: Speed assumed when none was measured, particle-steps per second per dimension, one
+#: thread: on this project's 2-vCPU AMD EPYC host at 2.0 GHz, the bench bed of
+#: pypack.bench.speed ran at 7.8 M/s (2D) and 5.8 M/s (3D), and whole packs at an
+#: effective 9.2-11.6 M/s (2D: examples 5.1 and 5.2 fast on L = 4 m, small beds) and
+#: 8.6-9.3 M/s (3D: example 5.3 fast on 0.4 m x 0.4 m, small beds), counting the
+#: estimate's particle-steps (which lean high) over the wall time; rounded down to the
+#: bench bed's, whose larger 3D beds are slower per particle.
+NOMINAL_SPEED = {2: 8.0e6, 3: 5.0e6}
+#: The range of speeds, as factors of NOMINAL_SPEED, of the machines pypack runs on: the
+#: bench bed ran 2.6x (2D) and 1.8x (3D) faster on the project's earlier Intel Xeon host
+#: at 2.6 GHz than on the current one (docs/performance.md), so a fast desktop core is
+#: taken as 3x; a laptop core under load or an older CPU as 4x slower.
+SPEED_SPREAD = (0.25, 3.0)
+#: The slowest speed assumed without a measurement, particle-steps per second: work below
+#: CONFIRM_SECONDS x this is within an hour on any machine of the spread, and is not
+#: measured (pypack.bench.speed.needs_speed).
+FLOOR_SPEED = min(NOMINAL_SPEED.values()) * SPEED_SPREAD[0]
 
 
 @dataclass(frozen=True)
@@ -97,13 +112,16 @@ class Estimate:
     speed : float
         Particle-steps per second used for ``time_s``.
     speed_measured : bool
-        Whether ``speed`` was measured on this build (else the nominal FLOOR_SPEED).
+        Whether ``speed`` was measured on this build (else the nominal NOMINAL_SPEED).
     dimension : int
     threads : int
     density_bound : float
         The packing density the counts assume.
     dt : float
         The time step of the run, s (:func:`pypack.scene.physics.time_step`).
+    time_range : (float, float)
+        Wall time, s, on the fastest and the slowest machine of SPEED_SPREAD when the
+        speed was not measured; ``(time_s, time_s)`` when it was.
     """
 
     n_particles: int
@@ -120,11 +138,20 @@ class Estimate:
     threads: int
     density_bound: float
     dt: float
+    time_range: tuple[float, float] | None = None
+
+    @property
+    def time_high_s(self) -> float:
+        """The slow end of the wall time, s: what the guard judges (``time_s`` when the
+        speed was measured)."""
+        return self.time_s if self.time_range is None else max(self.time_s,
+                                                               self.time_range[1])
 
     def __str__(self) -> str:
-        # Unmeasured, the time is that at the floor speed: an upper bound, said as one.
+        # Unmeasured, the time is a best guess: said with its range.
         when = (f"~{format_seconds(self.time_s)}" if self.speed_measured else
-                f"at most ~{format_seconds(self.time_s)} (speed not measured)")
+                f"~{format_seconds(self.time_s)} ({time_range_text(self.time_range)}, "
+                "speed not measured)")
         return (f"estimate: ~{self.n_particles:,} particles, {self.n_layers} layers, "
                 f"{self.steps_per_stage:,} steps per layer, "
                 f"{format_count(self.particle_steps)} particle-steps, {when}, "
@@ -151,6 +178,13 @@ def format_seconds(seconds: float) -> str:
         return f"{seconds / 3600.0:.1f} h"
     days = seconds / 86400.0
     return f"{days:.0f} days" if days < 1e5 else f"{days:.1e} days"
+
+
+def time_range_text(span: tuple[float, float] | None) -> str:
+    """A range of durations, e.g. "5 s - 2 min" (empty for None)."""
+    if span is None:
+        return ""
+    return f"{format_seconds(span[0])} - {format_seconds(span[1])}"
 
 
 def format_bytes(n: float) -> str:
@@ -284,8 +318,8 @@ def estimate(scene: Scene, threads: int = 1, *, speed: float | None = None,
     speed : float, optional
         This build's particle-steps per second with ``threads`` threads, as measured by
         :func:`pypack.bench.speed.measured_speed`. Default: the speed stored by an earlier
-        measurement (:mod:`pypack.packing.speed_cache`), else the nominal FLOOR_SPEED (the
-        time is then an upper bound).
+        measurement (:mod:`pypack.packing.speed_cache`), else NOMINAL_SPEED (the time is
+        then a best guess, with ``time_range`` over SPEED_SPREAD).
     dt : float, optional
         The run's time step, when the caller has it; default
         :func:`pypack.scene.physics.time_step` of the scene.
@@ -309,13 +343,15 @@ def estimate(scene: Scene, threads: int = 1, *, speed: float | None = None,
         speed = cached_speed(dim, threads)
     measured = speed is not None
     if speed is None:
-        speed = FLOOR_SPEED
+        speed = NOMINAL_SPEED[dim]
+    time_s = particle_steps / speed
+    span = None if measured else (time_s / SPEED_SPREAD[1], time_s / SPEED_SPREAD[0])
     return Estimate(
         n_particles=n, n_layers=n_layers, particles_per_layer=per_layer,
         steps_per_stage=steps, particle_steps=particle_steps,
         memory_bytes=_memory(scene, n, entries, threads), list_entries=entries,
-        time_s=particle_steps / speed, speed=speed, speed_measured=measured, dimension=dim,
-        threads=threads, density_bound=DENSITY_BOUND[dim], dt=dt)
+        time_s=time_s, speed=speed, speed_measured=measured, dimension=dim,
+        threads=threads, density_bound=DENSITY_BOUND[dim], dt=dt, time_range=span)
 
 
 # --------------------------------------------------------------------------------------
@@ -347,6 +383,12 @@ def run_cost(estimates: Estimate | Sequence[Estimate], *, packs: int = 1,
     return seconds, memory, total
 
 
+def _slow_end(ests: list[Estimate], packs: int, workers: int) -> float:
+    """The wall time of the run at the slow end of each estimate's range, s."""
+    parallel = min(workers, packs * len(ests))
+    return packs * sum(e.time_high_s for e in ests) / parallel
+
+
 def describe_cost(estimates: Estimate | Sequence[Estimate], *, packs: int = 1,
                   workers: int = 1) -> str:
     """One line for a run of several packs, e.g. "40 packs on 4 workers: ~2.5 h, peak
@@ -357,7 +399,14 @@ def describe_cost(estimates: Estimate | Sequence[Estimate], *, packs: int = 1,
         return str(ests[0])
     parallel = min(workers, total)
     on = f" on {parallel} workers" if parallel > 1 else ""
-    return f"{total} packs{on}: ~{format_seconds(seconds)}, peak ~{format_bytes(memory)}"
+    span = ""
+    if not all(e.speed_measured for e in ests):
+        low = packs * sum(e.time_s if e.time_range is None else e.time_range[0]
+                          for e in ests) / parallel
+        span = (f" ({time_range_text((low, _slow_end(ests, packs, workers)))}, speed not "
+                "measured)")
+    return (f"{total} packs{on}: ~{format_seconds(seconds)}{span}, "
+            f"peak ~{format_bytes(memory)}")
 
 
 def check_cost(estimates: Estimate | Sequence[Estimate], *, packs: int = 1, workers: int = 1,
@@ -373,7 +422,8 @@ def check_cost(estimates: Estimate | Sequence[Estimate], *, packs: int = 1, work
     workers : int
         Packs that run at once (worker processes).
     yes : bool
-        Run even when the estimated wall time is above CONFIRM_SECONDS (1 h).
+        Run even when the estimated wall time is above CONFIRM_SECONDS (1 h): with an
+        unmeasured speed, when the slow end of its range is.
 
     Raises
     ------
@@ -415,11 +465,13 @@ def check_cost(estimates: Estimate | Sequence[Estimate], *, packs: int = 1, work
             "particles")
     if problems:
         raise ParameterError(f"cannot run this: {what}; " + "; ".join(problems))
-    if seconds > CONFIRM_SECONDS and not yes:
+    if _slow_end(ests, packs, workers) > CONFIRM_SECONDS and not yes:
+        measured = all(e.speed_measured for e in ests)
+        above = "above" if measured else "which may be above"
         raise ConfirmationRequired(
-            f"this run is long: {what}, above the {format_seconds(CONFIRM_SECONDS)} that "
+            f"this run is long: {what}, {above} the {format_seconds(CONFIRM_SECONDS)} that "
             "needs confirmation; pass yes=True (--yes on the command line) to run it, or "
             "make it cheaper (Scene.fast(), a smaller domain, fewer packs, more workers)"
-            + ("" if all(e.speed_measured for e in ests) else
-               "; the time is at the floor speed: pass this build's measured speed, "
+            + ("" if measured else
+               "; the speed was not measured: pass this build's measured speed, "
                "speed=pypack.bench.speed.measured_speed(dimension, threads)"))

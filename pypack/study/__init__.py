@@ -6,7 +6,8 @@ running, combining), :mod:`~pypack.study.executors` (serial and process-pool run
 stop signals), :mod:`~pypack.study.dask_executor` (a Dask cluster),
 :mod:`~pypack.study.parts` (one durable file per finished pack),
 :mod:`~pypack.study.coordinates` (the sweeps' coordinates, checked storable),
-:mod:`~pypack.study.ensemble` (the combine into one netCDF ensemble, reading a cell),
+:mod:`~pypack.study.ensemble` (the combine into one netCDF ensemble, its summary),
+:mod:`~pypack.study.cells` (one pack out of a study: :func:`cell_pack`),
 :mod:`~pypack.study.report` (tables and figures), :mod:`~pypack.study.resume` (the
 command that resumes).
 """
@@ -16,7 +17,8 @@ from typing import TYPE_CHECKING
 from .._lazy import lazy_names
 
 if TYPE_CHECKING:
-    from .ensemble import cell_pack, summary
+    from .cells import cell_pack
+    from .ensemble import summary
     from .parts import parts_dir
     from .plan import Study
     from .run import available_cores, open_study, run_study
@@ -26,7 +28,7 @@ if TYPE_CHECKING:
 #: study (``pypack.study.resume``) imports none of the heavy ones.
 _LAZY = {
     "Cell": ".sweeps", "Study": ".plan", "Sweep": ".sweeps", "available_cores": ".run",
-    "cell_pack": ".ensemble", "open_study": ".run", "parts_dir": ".parts",
+    "cell_pack": ".cells", "open_study": ".run", "parts_dir": ".parts",
     "run_study": ".run", "summary": ".ensemble",
 }
 

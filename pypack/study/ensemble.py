@@ -17,7 +17,6 @@ from .._version import __version__
 from ..analysis.measures import PACK_SCALARS
 from ..errors import PypackError, RunInterrupted
 from ..files.schema import AXES, global_attributes
-from ..scene.container import Scene
 from .coordinates import coordinates
 from .parts import fingerprint, read_part
 
@@ -82,15 +81,12 @@ def combine(study: Study, tasks: list[Task], *,
         _, units, long_name = next(m[name] for m in measures if name in m)
         values = np.array([m[name][0] if name in m else np.nan for m in measures], dtype=float)
         data[name] = (dims, values.reshape(shape), {"units": units, "long_name": long_name})
-    for a, axis in enumerate(AXES):
-        cols = [p[axis].values if axis in p else np.full(p.sizes["particle"], np.nan)
+    per_particle = dims + ["particle"]
+    for name, (units, long_name) in _particle_variables(parts, study.keep_velocities).items():
+        cols = [p[name].values if name in p else np.full(p.sizes["particle"], np.nan)
                 for p in parts]
-        what = "centre coordinate" + (" (2D packs: y is vertical, z missing)" if a else "")
-        data[axis] = (dims + ["particle"], _pad(cols, n_max, np.nan).reshape(*shape, n_max),
-                      {"units": "m", "long_name": f"{axis} {what}"})
-    data["radius"] = (dims + ["particle"],
-                      _pad((p["radius"].values for p in parts), n_max, np.nan)
-                      .reshape(*shape, n_max), {"units": "m", "long_name": "particle radius"})
+        data[name] = (per_particle, _pad(cols, n_max, np.nan).reshape(*shape, n_max),
+                      {"units": units, "long_name": long_name})
     data["layer_index"] = (dims + ["particle"],
                            _pad((p["layer_index"].values.astype(float) for p in parts), n_max,
                                 -1).astype(np.int32).reshape(*shape, n_max),
@@ -117,12 +113,37 @@ def combine(study: Study, tasks: list[Task], *,
     attrs.update({
         "study_toml": study.text, "master_seed": study.seed, "pypack_version": __version__,
         "git_commit": _git_commit(),
-        "particle_layout": "particle data padded with NaN (layer_index -1) beyond "
-                           "n_particles of each pack",
+        "particle_layout": "particle data padded with NaN (layer_index -1, its "
+                           "_FillValue) beyond n_particles of each pack",
         "seeds": "pack k of the cell with sweep indices (i, j, ...) uses "
                  "numpy SeedSequence(master_seed, spawn_key=(i, j, ..., k))",
     })
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _particle_variables(parts: list[xr.Dataset], velocities: bool
+                        ) -> dict[str, tuple[str, str]]:
+    """The per-particle variables of the ensemble, name -> (units, long_name): the centre
+    coordinates (``z`` only when some pack is 3D), the radius and, with ``velocities``,
+    the final velocities and (when some pack has rotations) spins of the parts."""
+    out = {}
+    for a, axis in enumerate(AXES):
+        if any(axis in p for p in parts):
+            what = " (2D packs: y is vertical, z missing)" if a == 1 else ""
+            out[axis] = ("m", f"{axis} centre coordinate{what}")
+    out["radius"] = ("m", "particle radius")
+    if velocities:
+        for axis in AXES:
+            if any("v" + axis in p for p in parts):
+                out["v" + axis] = ("m s-1", f"velocity along {axis} at the end of the run")
+        if any("spin" in p for p in parts):
+            out["spin"] = ("rad s-1", "spin normal to the plane (2D packs) at the end of "
+                                      "the run")
+        for axis in AXES:
+            if any("spin_" + axis in p for p in parts):
+                out["spin_" + axis] = ("rad s-1", f"spin about {axis} (3D packs) at the end "
+                                                  "of the run")
+    return out
 
 
 def _git_commit() -> str:
@@ -132,22 +153,6 @@ def _git_commit() -> str:
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-
-
-def cell_pack(ds: xr.Dataset, **where: Any) -> Any:
-    """The :class:`~pypack.Pack` (positions, radii, phi) of one pack of a study dataset,
-    e.g. ``cell_pack(ds, rotations=True, pack=0)``."""
-    from ..packing.records import Pack
-
-    sel = ds.sel(**where)
-    scene = Scene.from_toml_text(str(sel["scene_toml"].values))
-    dim = scene.domain.dimension
-    n = int(sel["n_particles"].values)
-    positions = np.stack([sel[AXES[a]].values[:n] for a in range(dim)], axis=1)
-    info = {k: (sel[name].values.item()) for name, (k, _, _) in PACK_SCALARS.items() if k}
-    return Pack(scene, positions, sel["radius"].values[:n], np.zeros_like(positions), None,
-                sel["layer_index"].values[:n].astype(np.int64), float(sel["phi"].values),
-                info, {})
 
 
 def summary(ds: xr.Dataset) -> xr.Dataset:

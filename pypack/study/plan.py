@@ -10,6 +10,8 @@ Study TOML (paths relative to the study file)::
     seed = 2016                   # master seed
     fast = false                  # true: every cell at its Scene.fast() settings,
                                   # except for the keys its sweeps set
+    keep_velocities = false       # true: the ensemble keeps each pack's final
+                                  # velocities (and spins, rotations on)
     [sweep]
     "dynamics.rotations" = [true, false]             # dimension `rotations`
     [sweep.example]                                  # a named sweep: dimension `example`
@@ -35,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError
+from ..files.cf import LABEL_SUFFIX
 from ..formats import load_toml, read_toml
 from ..scene.container import Scene
 from ..scene.fast import fast_scene
@@ -57,6 +60,7 @@ class Study:
     text: str = ""
     source: str = ""       # the study file, when read from one (for messages)
     fast: bool = False     # every cell at its Scene.fast() settings
+    keep_velocities: bool = False   # the ensemble keeps the final velocities and spins
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Study:
@@ -69,7 +73,7 @@ class Study:
     @classmethod
     def from_dict(cls, data: dict[str, Any], root: str | os.PathLike[str] = ".",
                   text: str = "", *, source: str = "") -> Study:
-        allowed = {"base", "packs", "seed", "sweep", "fast"}
+        allowed = {"base", "packs", "seed", "sweep", "fast", "keep_velocities"}
         unknown = sorted(set(data) - allowed)
         if unknown:
             raise ParameterError(f"unknown study key {unknown[0]!r}; allowed: "
@@ -82,9 +86,11 @@ class Study:
         seed = data.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ParameterError(f"study key 'seed' must be an integer >= 0, got {seed!r}")
-        fast = data.get("fast", False)
-        if not isinstance(fast, bool):
-            raise ParameterError(f"study key 'fast' must be true or false, got {fast!r}")
+        fast, keep = data.get("fast", False), data.get("keep_velocities", False)
+        for key, value in (("fast", fast), ("keep_velocities", keep)):
+            if not isinstance(value, bool):
+                raise ParameterError(f"study key {key!r} must be true or false, got "
+                                     f"{value!r}")
         sweeps = []
         for key, value in data.get("sweep", {}).items():
             if isinstance(value, list):
@@ -109,11 +115,15 @@ class Study:
                 raise ParameterError(f"sweep {key!r} must be a list of values or a table of "
                                      f"named entries, got {value!r}")
         names = [s.name for s in sweeps]
-        if len(set(names)) != len(names) or "pack" in names or "particle" in names:
-            raise ParameterError(f"sweep dimension names must be unique and not 'pack' or "
-                                 f"'particle': {names}")
+        labels = {n + LABEL_SUFFIX for n in names}
+        if (len(set(names)) != len(names) or {"pack", "particle", "layer"} & set(names)
+                or labels & set(names)):
+            raise ParameterError(f"sweep dimension names must be unique, not 'pack', "
+                                 f"'particle' or 'layer', and none another's name + "
+                                 f"{LABEL_SUFFIX!r}: {names}")
         _refuse_overlaps(sweeps)
-        study = cls(Path(root), data["base"], packs, seed, tuple(sweeps), text, source, fast)
+        study = cls(Path(root), data["base"], packs, seed, tuple(sweeps), text, source, fast,
+                    keep)
         study.cells()            # validates every cell's scene now, not in a worker
         check_storable(study.sweeps, study.packs)    # and that its coordinates can be written
         return study

@@ -43,11 +43,17 @@ def _fmt(x: float, digits: int = 3) -> str:
     return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
 
 
+def _spread(mean: float, std: float, packs: int) -> str:
+    """``mean ± std``, or for a single pack ``mean (1 pack)``: a spread needs two."""
+    return f"{mean:.3f} ± {_fmt(std)}" if packs > 1 else f"{mean:.3f} (1 pack)"
+
+
 def tables(ds: xr.Dataset) -> str:
     """Markdown: a summary table of every cell, then per-pack tables (phi, wall time)."""
     cells = _cells(ds)
+    packs = ds.sizes["pack"]
     lines = ["# Packing study report", "",
-             f"{ds.sizes['pack']} packs per cell; phi is the packing density below H_d "
+             f"{packs} pack{'s' if packs > 1 else ''} per cell; phi is the packing density below H_d "
              "(eq. 22 of the paper); std is the sample standard deviation (ddof = 1); CV = std/mean.",
              "Bounds: " + ", ".join(f"{k} {v}" for k, v in BOUNDS.items()) + ".", "",
              "## Summary", "",
@@ -68,7 +74,7 @@ def tables(ds: xr.Dataset) -> str:
         order_text = f"{order_name} {_fmt(order)}" if not math.isnan(order) else "–"
         lines.append(
             f"| {c['name']} | {sel.n_particles.values.mean():.0f} | "
-            f"{sel.n_layers.values.mean():.1f} | {phi.mean():.3f} ± {_fmt(std)} | "
+            f"{sel.n_layers.values.mean():.1f} | {_spread(phi.mean(), std, phi.size)} | "
             f"{_fmt(std / phi.mean())} | {ref_text} | {diff} | {_fmt(z, 2)} | {order_text} | "
             f"{sel.wall_time.values.mean():.2f} |")
     lines += ["", f"Total wall time of all packs: {total:.0f} s (sum over packs; "
@@ -128,7 +134,7 @@ def figure_snapshots(ds: xr.Dataset, path: str | os.PathLike[str], pack: int = 0
     import matplotlib.pyplot as plt
 
     from ..plot import plot_pack
-    from .ensemble import cell_pack
+    from .cells import cell_pack
 
     cells = _cells(ds)
     ncol = min(4, len(cells))

@@ -16,6 +16,7 @@ from typing import Any
 import xarray as xr
 
 from ..errors import ParameterError, PypackError, RunInterrupted
+from ..files.cf import to_cf
 from ..files.durable import remove_stale_temps, write_dataset
 from ..files.schema import open_pypack_dataset
 from ..native.threads import usable_cores as available_cores
@@ -66,7 +67,9 @@ def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str]
               workers: int = 1, scheduler: Any = None, resume: bool = False,
               threads: int = 1, *, retries: int = 2,
               log: Callable[[str], None] | None = None,
-              confirm: Callable[[list[Task]], None] | None = None) -> xr.Dataset:
+              confirm: Callable[[list[Task]], None] | None = None,
+              progress: bool = True,
+              on_pack: Callable[[Task, xr.Dataset], None] | None = None) -> xr.Dataset:
     """Run a study and write its ensemble to ``out`` (netCDF).
 
     Parameters
@@ -87,6 +90,9 @@ def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str]
         over, a pack's warnings); default: printed to stderr
     confirm : called with the tasks that will run (on resume only the missing, stale
         and damaged ones), before any runs; it may raise to stop (e.g. a cost check)
+    progress : show a progress bar on stderr when it is a terminal
+    on_pack : called with each task and its pack's dataset once its part file is written
+        (e.g. to print a line per pack)
 
     Returns
     -------
@@ -120,7 +126,8 @@ def run_study(study: str | os.PathLike[str] | Study, out: str | os.PathLike[str]
     command = resume_command(study.source, out, workers=workers, scheduler=scheduler,
                              threads=threads, fast=study.fast)
     # A second signal raises at once only while packs run in this process (see execute).
-    run = _Run(study, tasks, parts_dir(out), command, log, Stop(raise_second=False))
+    run = _Run(study, tasks, parts_dir(out), command, log, Stop(raise_second=False),
+               progress=progress, on_pack=on_pack)
     # The handlers are in place from the lock to the final read: a signal anywhere in
     # between stops the study at a safe point, and the lock is always released.
     with interrupts(run.stop), StudyLock(out, run.emit):
@@ -146,6 +153,8 @@ class _Run:
     command: str                   # the resume command
     log: Callable[[str], None] | None
     stop: Stop
+    progress: bool = True
+    on_pack: Callable[[Task, xr.Dataset], None] | None = None
     done: set[str] = field(default_factory=set)
     bar: Any = None
 
@@ -185,6 +194,8 @@ class _Run:
         with self.stop.shielded():
             write_part(ds, task.part, fingerprint(task.scene_toml, task.seed, task.spawn_key))
             self.done.add(task.name)
+        if self.on_pack is not None:
+            self.on_pack(task, ds)
         if self.bar is not None:
             with contextlib.suppress(OSError):     # a closed terminal: the study goes on
                 self.bar.update(1)
@@ -197,7 +208,7 @@ class _Run:
         if self.stop.requested:
             raise self.stopped(self.stop.how)
         self.folder.mkdir(parents=True, exist_ok=True)
-        self.bar = _progress(len(self.tasks), len(self.done))
+        self.bar = _progress(len(self.tasks), len(self.done)) if self.progress else None
         self.stop.raise_second = scheduler is None and workers <= 1
         try:
             outcome = _execute(todo, workers, scheduler, retries, self.stop, self.deliver,
@@ -231,7 +242,7 @@ class _Run:
             raise self.stopped(f"{stop.how} while the finished packs were combined") from None
         if stop.requested:
             raise self.stopped(f"{stop.how} before the ensemble was written")
-        write_dataset(ensemble, out)
+        write_dataset(to_cf(ensemble), out)
         result = open_study(out)
         if stop.requested:
             self.emit(f"{stop.how} while the ensemble was written; it is complete: {out}")
