@@ -61,15 +61,10 @@ def _threads(text: str) -> int | str:
     return value
 
 
-def _say(args: argparse.Namespace, text: str) -> None:
-    """A line of the command's normal output (not with --quiet)."""
-    if not args.quiet:
-        print(text, flush=True)
-
-
-def _detail(args: argparse.Namespace, text: str) -> None:
-    """A line of detail (only with --verbose)."""
-    if args.verbose:
+def _say(args: argparse.Namespace, text: str, detail: bool = False) -> None:
+    """A line of the command's normal output (not with --quiet), or of its detail (only
+    with --verbose)."""
+    if (args.verbose if detail else not args.quiet):
         print(text, flush=True)
 
 
@@ -131,12 +126,13 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
         est = estimate(scene, args.threads,
                        speed=measured_speed(scene.domain.dimension, args.threads))
     _say(args, str(est))
-    _detail(args, f"  from {est.speed / 1e6:.2f} M particle-steps/s ("
+    _say(args, detail=True, text=f"  from {est.speed / 1e6:.2f} M particle-steps/s ("
             f"{'measured' if est.speed_measured else 'nominal'}), dt = {est.dt:.3g} s")
     check_cost(est, yes=args.yes)
     pack = generate(scene, seed=args.seed, threads=args.threads, cost=est,
                     progress=not (args.quiet or args.verbose),   # verbose: a line per stage
-                    on_stage=(lambda st: _stage_line(st, scene)) if args.verbose else None)
+                    on_stage=(lambda st: print(st.summary(), flush=True)) if args.verbose
+                    else None)
     info = pack.info
     dim = scene.domain.dimension
     unit = "m^2" if dim == 2 else "m^3"
@@ -167,14 +163,6 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
         args.written.append(args.plot)
         _wrote(args, args.plot)
     return 0
-
-
-def _stage_line(st: Any, scene: Any) -> None:
-    """The line ``pypack pack -v`` prints after each settling stage."""
-    print(f"layer {st.stage + 1}: +{st.added} particles ({st.tries} tries), bed height "
-          f"{st.height:.4f} m, max(z + r) {st.height_max:.4f} m, kinetic energy "
-          f"{st.kinetic_energy:.3g} J, {st.steps} steps, max overlap {st.max_overlap:.2e} r, "
-          f"{st.wall_time:.2f} s" + (" (last layer)" if st.final else ""), flush=True)
 
 
 def _study_inputs(path: str) -> list[str]:
@@ -221,8 +209,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
                    resume=args.resume, threads=args.threads,
                    confirm=lambda todo: _confirm_study(args, scenes, todo),
                    log=_study_log(args), progress=not (args.quiet or args.verbose),
-                   on_pack=(lambda task, part: _pack_line(task, part)) if args.verbose
-                   else None)
+                   on_pack=_pack_line if args.verbose else None)
     total = float(ds.wall_time.sum())
     if args.quiet:
         _wrote(args, args.output)
@@ -252,16 +239,10 @@ def _study_log(args: argparse.Namespace) -> Callable[[str], None] | None:
     return log if args.quiet else None
 
 
-def _pack_line(task: Any, part: Any) -> None:
-    """The line ``pypack study -v`` prints for each finished pack."""
-    import json
-
-    info = json.loads(part.attrs["info_json"])
-    cell = f" ({task.where})" if task.where else ""
+def _pack_line(task: Any, part: Any) -> None:      # pypack study -v, per finished pack
+    from .study.parts import part_summary
     with contextlib.suppress(OSError):     # a closed terminal: the study goes on
-        print(f"pack {task.name}{cell}: phi = {float(part['phi'].values):.4f}, "
-              f"N = {info['n_particles']}, {info['n_layers']} layers, "
-              f"{info['wall_time_s']:.2f} s", flush=True)
+        print(part_summary(task, part), flush=True)
 
 
 def _confirm_study(args: argparse.Namespace, scenes: dict[Any, Any], todo: list[Any]) -> None:
@@ -297,86 +278,17 @@ def _cmd_report(args: argparse.Namespace) -> int:
     ds = open_pypack_dataset(args.study, "study")
     out = check_report_folder(args.output, inputs=(args.study,))
     dims = [f"{d} ({ds.sizes[d]})" for d in ds.phi.dims if d != "pack"]
-    _detail(args, f"read {args.study}: {int(ds.phi.size)} packs, dimensions "
+    _say(args, detail=True, text=f"read {args.study}: {int(ds.phi.size)} packs, dimensions "
                   f"{', '.join(dims) or '(one cell)'} and pack ({ds.sizes['pack']})")
     for path in write_report(ds, out):
         _wrote(args, path)
     return 0
 
 
-def _study_cell_value(text: str) -> Any:
-    """A ``--cell KEY=VALUE`` value: true/false, a number, else the string (a label)."""
-    low = text.strip().lower()
-    if low in ("true", "false"):
-        return low == "true"
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
-def _same_value(a: Any, b: Any) -> bool:
-    """Equal coordinate values, a boolean equal to a boolean only (True is not 1)."""
-    if isinstance(a, bool) or isinstance(b, bool):
-        return a is b
-    return bool(a == b)
-
-
-def _study_pack(path: str, cells: list[str], index: int) -> Any:
-    """Pack ``index`` of the study cell ``cells`` (``KEY=VALUE`` texts) of a study file."""
-    import numpy as np
-
-    from .errors import ParameterError
-    from .files.schema import open_pypack_dataset
-    from .study import cell_pack
-
-    ds = open_pypack_dataset(path, "study")
-    dims = [d for d in ds["phi"].dims if d != "pack"]
-    listing = "; ".join(f"{d} in {[v.item() for v in ds[d].values]}" for d in dims) or "none"
-    where: dict[str, Any] = {}
-    for item in cells:
-        key, sep, text = item.partition("=")
-        value = _study_cell_value(text)
-        values = [v.item() for v in ds[key].values] if key in dims else []
-        if not sep or key not in dims or not any(_same_value(v, value) for v in values):
-            raise ParameterError(f"--cell {item}: not a cell of {path}; its coordinates: "
-                                 f"{listing}")
-        where[key] = value
-    missing = [d for d in dims if d not in where]
-    if missing:
-        raise ParameterError(f"give --cell KEY=VALUE for {', '.join(missing)}; the "
-                             f"coordinates of {path}: {listing}")
-    packs = int(ds.sizes["pack"])
-    if not 0 <= index < packs:
-        raise ParameterError(f"--pack must be in [0, {packs - 1}], got {index}")
-    pack = cell_pack(ds, pack=index, **where)
-    if not np.all(np.isfinite(pack.positions)):
-        raise ParameterError(f"{path}: pack {index} of cell {where} was not finished")
-    return pack
-
-
 def _cmd_export(args: argparse.Namespace) -> int:
-    from .export import SUFFIXES, export
-    from .files.durable import check_output
-    from .packing.records import Pack
+    from .export.command import run_export
 
-    if args.cell or args.pack_index is not None:
-        pack = _study_pack(args.pack, args.cell or [], args.pack_index or 0)
-    else:
-        pack = Pack.from_netcdf(args.pack)
-    out = args.output or str(Path(args.pack).with_suffix(SUFFIXES[args.format]))
-    options: dict[str, Any] = {}
-    if args.format in ("lammps", "liggghts", "mercury"):
-        options["velocities"] = not args.no_velocities and pack.velocities is not None
-    if args.format == "lammps":
-        options["law"] = args.law
-    if args.duration is not None and args.format in ("lammps", "liggghts", "yade"):
-        options["duration"] = args.duration
-    check_output(out, inputs=[args.pack], size=400 * pack.radii.size + 8192)
-    path = export(pack, args.format, out, **options)
-    print(f"wrote {path} ({args.format}, {pack.radii.size} particles)")
+    run_export(args, lambda path, what: _wrote(args, path, what))
     return 0
 
 
@@ -491,7 +403,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a study file: the cell, one --cell per sweep coordinate (values "
                          "true/false, numbers or labels)")
     ex.add_argument("--pack", dest="pack_index", type=int, metavar="I",
-                    help="a study file: the pack's index in its cell (default 0)")
+                    help="a study file: the pack's index in its cell (may be left out when "
+                         "cells hold one pack)")
     ex.set_defaults(func=_cmd_export)
 
     b = sub.add_parser("bench", help="throughput in particle-steps per second",

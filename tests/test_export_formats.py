@@ -153,10 +153,14 @@ def test_cli_export_errors_and_a_study_cell(tmp_path: Path) -> None:
     want = pypack.study.cell_pack(ds, rotations=False, pack=1)
     got = np.loadtxt(tmp_path / "c.csv", delimiter=",", skiprows=3)
     np.testing.assert_array_equal(got[:, 1:3], want.positions)
-    for cell in ("rotations=maybe", "spin=true"):
+    for cell, why in (("rotations=maybe", "rotations='maybe' is not a value of the study's "
+                                          "coordinate rotations"),
+                      ("spin=true", "the study has no coordinate 'spin'"),
+                      ("rotations", "--cell 'rotations': give KEY=VALUE")):
         bad = cli("export", "s.nc", "--cell", cell, "--format", "csv", "-o", "d.csv",
                   cwd=tmp_path)
         lines = bad.stderr.strip().splitlines()
         assert bad.returncode == 2 and len(lines) == 1, bad.stderr
-        assert lines[0] == (f"pypack: error: --cell {cell}: not a cell of s.nc; its "
-                            "coordinates: rotations in [True, False]")
+        assert lines[0].startswith(f"pypack: error: {why}"), lines[0]
+        if "give KEY" not in why:
+            assert lines[0].endswith("its coordinates: rotations (True, False), pack (0 to 1)")

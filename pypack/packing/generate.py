@@ -153,7 +153,8 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     speed : float, optional
         This build's particle-steps per second for the cost estimate
         (:func:`pypack.bench.speed.measured_speed`); default: the stored measurement, else a
-        nominal floor (:func:`pypack.packing.estimate.estimate`). Nothing is measured here.
+        nominal speed with its range (:func:`pypack.packing.estimate.estimate`). Nothing is
+        measured here.
     cost : Estimate, optional
         This run's estimate, already checked by the caller with
         :func:`~pypack.packing.estimate.check_cost` (the command line does): it is not

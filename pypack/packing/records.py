@@ -261,6 +261,14 @@ class StageState:
         """Particles in the bed after the stage."""
         return int(self.radii.size)
 
+    def summary(self) -> str:
+        """One line on the stage (what ``pypack pack -v`` prints after each)."""
+        return (f"layer {self.stage + 1}: +{self.added} particles ({self.tries} tries), bed "
+                f"height {self.height:.4f} m, max(z + r) {self.height_max:.4f} m, kinetic "
+                f"energy {self.kinetic_energy:.3g} J, {self.steps} steps, max overlap "
+                f"{self.max_overlap:.2e} r, {self.wall_time:.2f} s"
+                + (" (last layer)" if self.final else ""))
+
 
 def read_only(a: np.ndarray | None) -> np.ndarray | None:
     """A read-only view of ``a`` (None stays None); the array itself stays writeable."""

@@ -168,3 +168,12 @@ class StudyLock(OutputLock):
 
     def __init__(self, out: str | os.PathLike[str], log: Callable[[str], None]) -> None:
         super().__init__(out, log, command="pypack study")
+
+
+def part_summary(task: Any, part: xr.Dataset) -> str:
+    """One line on a finished pack: its name, cell, phi, N, layers and wall time."""
+    info = json.loads(part.attrs["info_json"])
+    cell = f" ({task.where})" if task.where else ""
+    return (f"pack {task.name}{cell}: phi = {float(part['phi'].values):.4f}, "
+            f"N = {info['n_particles']}, {info['n_layers']} layers, "
+            f"{info['wall_time_s']:.2f} s")
