@@ -177,6 +177,12 @@ def child(floor: float, seed: int, threads: int) -> dict[str, Any]:
     # here, outside the timed part and before the baseline; generate measures nothing.
     speed = measured_speed(scene.domain.dimension, threads)
     est = estimate(scene, threads, speed=speed)
+    # A small pack of the same scene first, outside the measure: the modules generate
+    # imports on first use (SciPy, xarray, ...: about 45 MB, whatever N), the OpenMP
+    # threads and their allocator arenas belong to the process, not to the pack.
+    _, first_use = peak_of(lambda: pypack.generate(
+        scene.replace(**{"domain.length": 0.3, "domain.width": 0.3, "domain.height": 0.1}),
+        seed, threads=threads, yes=True, speed=speed))
     pack, mem = peak_of(lambda: pypack.generate(scene, seed, threads=threads, yes=True,
                                                 speed=speed))
     index, held = last_stage(pack)
@@ -198,6 +204,7 @@ def child(floor: float, seed: int, threads: int) -> dict[str, Any]:
         "settings": {"settle_time": dyn.settle_time, "dt": dyn.dt, "active_depth": dyn.active_depth,
                      "settled_energy": dyn.settled_energy, "ke_stop": dyn.ke_stop},
         "memory": mem, "stage_memory": stage_mem, "contact_memory": contact_mem,
+        "first_use_memory": first_use,
         "pack_bytes": pack_arrays(pack),
         "list_pairs_all": int(len(pypack.neighbour_pairs(pack.positions, pack.radii,
                                                          skin=dyn.skin * r_max))),
@@ -306,7 +313,11 @@ def write_markdown(results: list[dict[str, Any]], rows: list[dict[str, Any]], ar
         f"{s['ke_stop']:g}; threads {args.threads}, seed {args.seed}; each size in its own "
         "process. Wall time: `generate` alone (import, scene and speed cache before it). "
         "Peak: VmHWM after `generate` minus VmRSS just before it (freed heap trimmed and the "
-        "peak reset first). MB = 10^6 B. Load average (1 min) at each size's end: "
+        "peak reset first), after a small pack of the same scene in the same process (its "
+        "first use of modules, threads and allocator arenas: "
+        + ", ".join(f"{r['first_use_memory']['peak'] / MB:.1f}" for r in results
+                    if "first_use_memory" in r)
+        + " MB). MB = 10^6 B. Load average (1 min) at each size's end: "
         + ", ".join(f"{r['load_average']:.2f}" for r in results) + ".",
         "",
         *main_table(rows, args.reference),

@@ -4,10 +4,11 @@ Example 5.3 at ``Scene.fast()`` (its 1 m floor, 9 711 spheres, seed 1): one whol
 ``pypack.generate(scene, 1, threads=t)`` per fresh process, so that each process's OpenMP
 runtime reads its own policy. Policies: libgomp's default (``GOMP_SPINCOUNT=300000``,
 what it does when nothing is set), pypack's (nothing set: passive) and
-``GOMP_SPINCOUNT=1000``; one thread once per case. "Busy" runs beside
+``GOMP_SPINCOUNT=1000``; one thread under pypack's policy. Each case runs ``--repeats``
+times, the cases interleaved, and the table gives the medians. "Busy" runs beside
 ``python -c "while True: pass"``, started before and killed after the busy cases.
 
-    python workflows/scale/wait_policy.py [--out DIR]
+    python workflows/scale/wait_policy.py [--repeats 3] [--out DIR]
 
 Writes DIR/wait_policy.md (default workflows/scale/results) and prints it.
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -52,22 +54,26 @@ def one_pack(threads: int, env: dict[str, str]) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=3, help="runs per case (default 3)")
     parser.add_argument("--out", type=Path, default=HERE / "results")
     args = parser.parse_args()
     rows = []
-    times: dict[tuple[str, str, int], float] = {}
+    runs: dict[tuple[str, str, int], list[float]] = {}
     for busy in (False, True):
         hog = (subprocess.Popen([sys.executable, "-c", "while True: pass"])
                if busy else None)
         try:
             time.sleep(1.0 if busy else 0.0)
-            for label, env in POLICIES:
-                for threads in ((2, 1) if not env else (2,)):
-                    times[(label, "busy" if busy else "quiet", threads)] = one_pack(threads, env)
+            for _ in range(args.repeats):
+                for label, env in POLICIES:
+                    for threads in ((2, 1) if not env else (2,)):
+                        key = (label, "busy" if busy else "quiet", threads)
+                        runs.setdefault(key, []).append(one_pack(threads, env))
         finally:
             if hog is not None:
                 hog.kill()
                 hog.wait()
+    times = {key: statistics.median(values) for key, values in runs.items()}
     for label, _ in POLICIES:
         cells = [times.get((label, q, t)) for q in ("quiet", "busy") for t in (1, 2)]
         rows.append([label] + ["—" if c is None else f"{c:.1f}" for c in cells])
@@ -76,7 +82,7 @@ def main() -> None:
         "# Threads beside a busy process: OpenMP wait policies", "",
         f"`python workflows/scale/wait_policy.py`; {format_machine()}", "",
         "Example 5.3 at `Scene.fast()`, 1 m floor, seed 1, one whole pack per fresh "
-        "process, wall s:", "",
+        f"process, wall s, median of {args.repeats} interleaved runs:", "",
         markdown_table(["wait policy", "quiet, 1 thread", "quiet, 2 threads", "busy, 1 thread",
                   "busy, 2 threads"], rows), "",
         "2 threads / 1 thread (1 thread under pypack's policy): " + "; ".join(
