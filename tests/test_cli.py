@@ -155,8 +155,9 @@ def test_a_pack_file_given_to_report(made: Path, tmp_path: Path) -> None:
 def test_a_study_file_given_to_export(made: Path, tmp_path: Path) -> None:
     line = one_error(pypack("export", made / "study.nc", "--format", "csv", "-o",
                             tmp_path / "x.csv"))
-    assert line == (f"pypack: error: {made / 'study.nc'}: this is a pypack study file, not a "
-                    "pack file; use `pypack report` (or pypack.open_study) for it")
+    assert line == (f"pypack: error: {made / 'study.nc'}: this is a pypack study file; "
+                    "export one of its packs with --cell KEY=VALUE (one per sweep) and "
+                    "--pack I, or summarise it with `pypack report`")
     assert not (tmp_path / "x.csv").exists()
 
 

@@ -40,7 +40,15 @@ def run_export(args: argparse.Namespace, wrote: Callable[[Path, str], None]) -> 
     if args.cell or args.pack_index is not None:
         pack = study_pack(args.pack, args.cell or [], args.pack_index)
     else:
-        pack = Pack.from_netcdf(args.pack)
+        try:
+            pack = Pack.from_netcdf(args.pack)
+        except ParameterError as exc:
+            if "this is a pypack study file" not in str(exc):
+                raise
+            raise ParameterError(
+                f"{args.pack}: this is a pypack study file; export one of its packs with "
+                "--cell KEY=VALUE (one per sweep) and --pack I, or summarise it with "
+                "`pypack report`") from None
     out = args.output or str(Path(args.pack).with_suffix(SUFFIXES[args.format]))
     options: dict[str, Any] = {}
     if args.format in ("lammps", "liggghts", "mercury"):
