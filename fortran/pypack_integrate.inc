@@ -14,8 +14,8 @@
   !> With p%nthreads > 1 the whole stage is one parallel region (docs/architecture.md,
   !> "The time loop on threads"): each thread owns a block of particles (thread_block),
   !> and a step costs two barriers, one after the forces and one after the update; the
-  !> list build, the samples and the progress call add theirs only on the steps that do
-  !> them. With one thread the region is inactive and the arithmetic is the serial one.
+  !> list build, the settled test and the progress call add theirs only on the steps that
+  !> do them. With one thread the region is inactive and the arithmetic is the serial one.
   subroutine settle(p, n, x, v, w, r, nsteps, check_every, progress, steps_done, nrebuilds, &
                     max_overlap, ke, ke_step, status)
     type(settle_params), intent(in) :: p
@@ -281,12 +281,12 @@
       integer, intent(in) :: t
       integer :: far, top
       associate (b => blocks(t))
-        call row_coefficients(p, n, b%lo, b%hi, r, mass, nl, pairs, far)
-        top = b%last
-        if (far > b%last) top = min(far, nm + 1)
+        call row_coefficients(p, n, nm, b%lo, b%hi, r, mass, nl, pairs, far)
+        top = max(b%last, far)
         if (allocated(b%spill_f)) then
-          if (lbound(b%spill_f, 2) /= b%last + 1 .or. ubound(b%spill_f, 2) /= top) &
-            deallocate(b%spill_f, b%spill_tq)
+          ! (a zero-size buffer has bounds 1:0 whatever it was allocated with)
+          if (size(b%spill_f, 2) /= top - b%last .or. (top > b%last .and. &
+              lbound(b%spill_f, 2) /= b%last + 1)) deallocate(b%spill_f, b%spill_tq)
         end if
         if (.not. allocated(b%spill_f)) then
           allocate(b%spill_f(nd, b%last + 1:top))
@@ -330,8 +330,8 @@
     integer :: slots
     slots = merge(1, max(1, npairs), pairs%alike)    ! alike: one set of coefficients
     if (allocated(pairs%state)) then
-      if (size(pairs%state) < npairs .or. size(pairs%k) /= slots) &
-        deallocate(pairs%k, pairs%d, pairs%state)
+      if (size(pairs%state) < npairs .or. size(pairs%k) < slots .or. &
+          (pairs%alike .and. size(pairs%k) > 1)) deallocate(pairs%k, pairs%d, pairs%state)
     end if
     if (.not. allocated(pairs%state)) then
       allocate(pairs%k(slots), pairs%d(slots), pairs%state(max(1, npairs)))
@@ -597,14 +597,14 @@
     integer :: far
     call classify_pairs(p, n, r, mass, pairs)
     call reserve_pairs(pairs, nl%npairs)
-    call row_coefficients(p, n, 1, n, r, mass, nl, pairs, far)
+    call row_coefficients(p, n, n, 1, n, r, mass, nl, pairs, far)
   end subroutine pair_coefficients
 
   !> pair_coefficients of the rows first..last (pairs holds room for them); far is the
-  !> largest partner index of those rows (0 if none).
-  subroutine row_coefficients(p, n, first, last, r, mass, nl, pairs, far)
+  !> largest index among those rows' moving partners, 1..nm (0 if none).
+  subroutine row_coefficients(p, n, nm, first, last, r, mass, nl, pairs, far)
     type(settle_params), intent(in) :: p
-    integer, intent(in) :: n, first, last
+    integer, intent(in) :: n, nm, first, last
     real(dp), intent(in) :: r(n), mass(n)
     type(neighbour_list), intent(in) :: nl
     type(pair_table), intent(inout) :: pairs
@@ -615,7 +615,7 @@
     if (pairs%alike) then
       do i = first, last
         do k = nl%start(i), nl%start(i + 1) - 1
-          far = max(far, nl%items(k))
+          if (nl%items(k) <= nm) far = max(far, nl%items(k))
           pairs%state(k) = contact_state()
         end do
       end do
@@ -624,7 +624,7 @@
     do i = first, last
       do k = nl%start(i), nl%start(i + 1) - 1
         j = nl%items(k)
-        far = max(far, j)
+        if (j <= nm) far = max(far, j)
         rstar = r(i) * r(j) / (r(i) + r(j))
         mstar = mass(i) * mass(j) / (mass(i) + mass(j))
         pairs%k(k) = hertz_stiffness(p%estar, rstar)
@@ -644,9 +644,9 @@
   !> the skin but not touching); the near-field pass runs only when the scene has one.
   !> Explicit-shape dummies (w and tq assumed-size: untouched with rotations off) let
   !> the compiler address them with unit stride.
-  !> A partner j <= last gets its reaction in f and tq; one above last (a later thread's,
-  !> see thread_block) in spill_f and spill_tq, where every held partner (j > nm) shares
-  !> the scratch slot nm + 1.
+  !> A partner j <= last gets its reaction in f and tq; a moving one above last (a later
+  !> thread's, see thread_block) in spill_f and spill_tq; a held one above last none (held
+  !> particles do not move: their forces are never read).
   subroutine pair_row(p, i, n, nm, x, v, w, r, inv_r, start, items, alike, k_alike, d_alike, &
                       pair_k, pair_d, state, f, tq, last, spill_f, spill_tq, step_overlap)
     type(settle_params), intent(in) :: p
@@ -659,7 +659,7 @@
     real(dp), intent(inout) :: f(nd, n), tq(ns, *), spill_f(nd, last + 1:*), &
                                spill_tq(ns, last + 1:*), step_overlap
     integer, parameter :: chunk = 64
-    integer :: j, js, k, c, nc, k0, kend, ck(chunk)
+    integer :: j, k, c, nc, k0, kend, ck(chunk)
     real(dp) :: cd2(chunk)
     real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), nvec(nd), dv(nd), u(nd), fi(nd), fvec(nd), &
                 mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, fnear, rc2, overlap, kc, dc, &
@@ -726,10 +726,9 @@
         if (j <= last) then
           f(:, j) = f(:, j) - fvec
           if (p%rotations .and. p%use_friction) tq(:, j) = tq(:, j) + rj * mvec
-        else
-          js = min(j, nm + 1)
-          spill_f(:, js) = spill_f(:, js) - fvec
-          if (p%rotations .and. p%use_friction) spill_tq(:, js) = spill_tq(:, js) + rj * mvec
+        else if (j <= nm) then            ! a held partner's reaction is never used
+          spill_f(:, j) = spill_f(:, j) - fvec
+          if (p%rotations .and. p%use_friction) spill_tq(:, j) = spill_tq(:, j) + rj * mvec
         end if
       end do
     end do
@@ -746,9 +745,8 @@
           fi = fi + fnear * dx
           if (j <= last) then
             f(:, j) = f(:, j) - fnear * dx
-          else
-            js = min(j, nm + 1)
-            spill_f(:, js) = spill_f(:, js) - fnear * dx
+          else if (j <= nm) then
+            spill_f(:, j) = spill_f(:, j) - fnear * dx
           end if
         end if
       end do

@@ -120,9 +120,9 @@ module pypack_params
   !> above last (owned by a later thread) is summed into the spill buffers instead, which
   !> the owner of j adds in thread order: no two threads write one force, forces agree
   !> with the serial ones to round-off, and a seed gives the same pack for the same
-  !> thread count. The spill buffers span only the partners beyond last (in cell order a
-  !> few planes of cells), not all particles, and every held partner shares one scratch
-  !> slot, nm + 1.
+  !> thread count. The spill buffers span only the moving partners beyond last (in cell
+  !> order a few planes of cells), not all particles; a held partner's reaction is not
+  !> kept (held particles do not move).
   type :: thread_block
     integer :: lo = 1                          !< first particle (and row) it owns
     integer :: hi = 0                          !< last moving particle it owns

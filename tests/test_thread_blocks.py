@@ -22,7 +22,7 @@ import pypack
 R = 0.01
 
 
-def bed(dim: int, periodic: bool = False, cylinder: bool = False
+def bed(dim: int, periodic: bool = False, cylinder: bool = False, alike: bool = False
         ) -> tuple[pypack.Scene, np.ndarray, np.ndarray, np.ndarray]:
     """A dense, jittered lattice bed (about 400 particles) touching the floor and the side
     walls (or straddling the periodic seams), random velocities of 0.3 m/s and a thin skin
@@ -47,7 +47,7 @@ def bed(dim: int, periodic: bool = False, cylinder: bool = False
         keep = np.hypot(x[:, 0], x[:, 1]) < radius - 1.05 * R
         x = x[keep]
         domain = {"dimension": 3, "shape": "cylinder", "radius": radius, "height": 1.0}
-    radii = rng.uniform(0.98 * R, R, len(x))
+    radii = np.full(len(x), R) if alike else rng.uniform(0.98 * R, R, len(x))
     v = rng.normal(0.0, 0.3, x.shape)
     scene = pypack.Scene.from_dict({
         "domain": domain, "particles": {"radius": R},
@@ -105,3 +105,19 @@ def test_more_threads_than_moving_particles(moving: int) -> None:
     one = pypack.simulate(x, v, radii, scene, duration, threads=1, held=hold)
     many = pypack.simulate(x, v, radii, scene, duration, threads=4, held=hold)
     agree(one, many)
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.2])
+def test_equal_radii_share_one_set_of_coefficients(friction: float) -> None:
+    """All radii equal: the core keeps one set of contact coefficients instead of one per
+    pair; one and two threads agree to round-off (with friction, moments included, on a
+    short horizon: near-stick contacts amplify round-off)."""
+    scene, x, v, radii = bed(3, alike=True)
+    scene = scene.replace(**{"material.friction": friction})
+    steps = 400 if friction == 0.0 else 25
+    one = pypack.simulate(x, v, radii, scene, steps * scene.dynamics.dt, threads=1)
+    two = pypack.simulate(x, v, radii, scene, steps * scene.dynamics.dt, threads=2)
+    agree(one, two)
+    if friction:
+        assert np.max(np.abs(one.spins - two.spins)) <= 1e-10 * np.max(np.abs(one.spins))
+        assert np.max(np.abs(one.spins)) > 0.0

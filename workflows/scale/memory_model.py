@@ -48,7 +48,7 @@ def stage_model(res: dict[str, Any]) -> list[tuple[str, str, float]]:
          4 * (cells + 1) + 8 * n),
         ("core: neighbour list start, items (touched entries)", "4 + 4 pairs/n",
          4 * (n + 1) + 4 * p),
-        ("core: each thread's rows while the list is built, threads > 1", "4 pairs/n",
+        ("core: each thread's rows, kept between list builds, threads > 1", "4 pairs/n",
          4 * p if t > 1 else 0),
         ("core: pair_k, pair_d per listed pair (none when all radii are equal)",
          "16 pairs/n or 0", 0 if res.get("alike") else 16 * p),
