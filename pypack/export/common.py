@@ -58,6 +58,13 @@ def xyz(pack: Any) -> np.ndarray:
     return pos
 
 
+def particles(pack: Any) -> tuple[Any, np.ndarray, np.ndarray]:
+    """The pack (read from its file if a path is given), its (N, 3) positions with z = 0
+    in 2D, m, and its (N,) radii, m."""
+    pack = load(pack)
+    return pack, xyz(pack), np.asarray(pack.radii, dtype=np.float64)
+
+
 def rows(columns: list[np.ndarray], formats: list[str], sep: str = " ") -> str:
     """Text rows from columns (one format per column)."""
     buf = io.StringIO()

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .common import PathLike, load, rows, write_text, xyz
+from .common import PathLike, particles, rows, write_text
 
 
 def to_dump(pack: Any, path: PathLike) -> Path:
@@ -33,11 +33,9 @@ def to_dump(pack: Any, path: PathLike) -> Path:
     -------
     Path of the written file
     """
-    pack = load(pack)
+    pack, pos, r = particles(pack)
     dom = pack.scene.domain
     dim = dom.dimension
-    pos = xyz(pack)
-    r = np.asarray(pack.radii, dtype=np.float64)
     n = r.size
     top = max(float(dom.height), float(np.max(pos[:, dim - 1] + r)) if n else 0.0)
     rmax = float(r.max()) if n else 1.0

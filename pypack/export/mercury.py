@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .common import PathLike, load, rows, write_text, xyz
+from .common import PathLike, particles, rows, write_text
 
 
 def to_mercury(pack: Any, path: PathLike, *, velocities: bool = True) -> Path:
@@ -32,11 +32,9 @@ def to_mercury(pack: Any, path: PathLike, *, velocities: bool = True) -> Path:
     -------
     Path of the written file
     """
-    pack = load(pack)
+    pack, pos, r = particles(pack)
     dom = pack.scene.domain
     dim = dom.dimension
-    pos = xyz(pack)
-    r = np.asarray(pack.radii, dtype=np.float64)
     n = r.size
     vel, spin = np.zeros((n, 3)), np.zeros((n, 3))
     if velocities and pack.velocities is not None:
