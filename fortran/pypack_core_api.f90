@@ -10,18 +10,31 @@
 !> periodic (no side walls there), cylinder_radius > 0 replaces the lateral walls of a 3D
 !> scene by a vertical cylinder through x = y = 0, and the last n_held particles are held
 !> fixed, at rest (the active zone, docs/model.md, section 3).
+!> Contact histories (Mindlin friction, rolling resistance; docs/model.md, section 2) come
+!> in as the first nh columns of history_pairs (2, :): (i, j), j > 0 a particle (j /= i), j = -kind a wall (1
+!> the floor, 2k and 2k + 1 the low and high plane of lateral axis k, 2 the cylinder),
+!> with history_in (2 nd, nh): i's slip relative to j (nd), then the roll (nd); they go
+!> out the same way in the first nh_out columns of history_out_pairs and history_out
+!> (capacity columns; status_capacity if more hold a history). Without a history law
+!> they are neither read nor written (nh_out = 0).
 subroutine settle(x, v, w, r, nd, n, ns, nw, rpar, nrpar, ipar, nipar, progress, nke, &
-                  steps_done, nrebuilds, max_overlap, ke, ke_step, status)
+                  history_pairs, history_in, nh, nhcols, nhv, capacity, steps_done, nrebuilds, &
+                  max_overlap, ke, ke_step, history_out_pairs, history_out, nh_out, status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use pypack_kinds, only: status_invalid_input, status_unsupported
   use pypack_params, only: settle_params, params_from_arrays, integrator_algorithm2, &
                            integrator_forward_euler, n_real_params, n_int_params, ip_nsteps, &
                            ip_check_every
+  use pypack_contact, only: tangential_mindlin
   use pypack_integrate_2d, only: settle_2d => settle
   use pypack_integrate_3d, only: settle_3d => settle
   implicit none (type, external)
-  integer(c_int), intent(in) :: nd, n, ns, nw, nrpar, nipar, nke
+  integer(c_int), intent(in) :: nd, n, ns, nw, nrpar, nipar, nke, nh, nhcols, nhv, capacity
   real(c_double), intent(inout) :: x(nd, n), v(nd, n), w(ns, nw)
+  integer(c_int), intent(in) :: history_pairs(2, nhcols)   ! f2py: at least one column
+  real(c_double), intent(in) :: history_in(nhv, nhcols)
+  integer(c_int), intent(out) :: history_out_pairs(2, capacity), nh_out
+  real(c_double), intent(out) :: history_out(nhv, capacity)
   real(c_double), intent(in) :: r(n), rpar(nrpar)
   integer(c_int), intent(in) :: ipar(nipar)
   integer(c_int), external :: progress    ! asked every check_every steps: non-zero stops
@@ -37,8 +50,10 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, rpar, nrpar, ipar, nipar, progress,
   !f2py intent(hide), depend(w) :: nw = shape(w, 1)
   !f2py intent(hide), depend(rpar) :: nrpar = shape(rpar, 0)
   !f2py intent(hide), depend(ipar) :: nipar = shape(ipar, 0)
+  !f2py intent(hide), depend(history_pairs) :: nhcols = shape(history_pairs, 1)
+  !f2py intent(hide), depend(history_in) :: nhv = shape(history_in, 0)
   type(settle_params) :: p
-  integer :: steps, rebuilds, stat, nsteps, check_every
+  integer :: steps, rebuilds, stat, nsteps, check_every, e, i, j
   integer, allocatable :: samples(:)
 
   steps_done = 0
@@ -46,6 +61,9 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, rpar, nrpar, ipar, nipar, progress,
   max_overlap = 0.0_c_double
   ke = 0.0_c_double
   ke_step = 0
+  nh_out = 0
+  history_out_pairs = 0
+  history_out = 0.0_c_double
   status = status_invalid_input
   if (nrpar /= n_real_params .or. nipar /= n_int_params) return
   if ((nd /= 2 .and. nd /= 3) .or. ns /= nd * 2 - 3 .or. (nw /= 0 .and. nw /= n)) return
@@ -60,16 +78,33 @@ subroutine settle(x, v, w, r, nd, n, ns, nw, rpar, nrpar, ipar, nipar, progress,
   if (any(p%period(nd:3) /= 0.0_c_double) .or. any(p%period < 0.0_c_double)) return
   if (p%cylinder_radius < 0.0_c_double .or. (p%cylinder .and. &
       (nd /= 3 .or. p%periodic))) return
+  if (nh < 0 .or. nh > nhcols) return
+  if (p%history) then
+    if (nhv /= 2 * nd .or. capacity < 0) return
+    do e = 1, nh
+      i = history_pairs(1, e)
+      j = history_pairs(2, e)
+      if (i < 1 .or. i > n .or. j == i .or. j > n .or. j < -(2 * nd - 1) .or. j == 0) return
+    end do
+    if (p%pair_law%tangential == tangential_mindlin .and. p%friction > 0.0_c_double .or. &
+        p%wall_law%tangential == tangential_mindlin .and. p%wall_friction > 0.0_c_double) then
+      if (p%pair_law%kt_ratio <= 0.0_c_double .or. p%wall_law%kt_ratio <= 0.0_c_double) return
+    end if
+    if (p%use_rolling .and. p%pair_law%mu_roll > 0.0_c_double .and. &
+        p%pair_law%k_roll <= 0.0_c_double) return
+  end if
   status = status_unsupported
   if (p%integrator /= integrator_algorithm2 .and. p%integrator /= integrator_forward_euler) return
 
   allocate(samples(nke))
   if (nd == 2) then
     call settle_2d(p, n, x, v, w, r, nsteps, check_every, progress, steps, rebuilds, max_overlap, &
-                   ke, samples, stat)
+                   ke, samples, history_pairs(:, 1:nh), history_in(:, 1:nh), history_out_pairs, &
+                   history_out, nh_out, stat)
   else
     call settle_3d(p, n, x, v, w, r, nsteps, check_every, progress, steps, rebuilds, max_overlap, &
-                   ke, samples, stat)
+                   ke, samples, history_pairs(:, 1:nh), history_in(:, 1:nh), history_out_pairs, &
+                   history_out, nh_out, stat)
   end if
   steps_done = steps
   nrebuilds = rebuilds
@@ -80,8 +115,10 @@ end subroutine settle
 !> The slots of settle's parameter arrays (the rp_* and ip_* constants of pypack_params),
 !> in the order box, period, cylinder_radius, density, young, poisson, young_wall,
 !> poisson_wall, damping, friction, wall_friction, gravity, drag, vfluid, alpha1, beta1,
-!> alpha2, beta2, cutoff, dt, skin, max_overlap, ke_stop (real_slots) and nsteps,
-!> check_every, nthreads, integrator, n_held, ke_stop_from (int_slots), 1-based; nreal and
+!> alpha2, beta2, cutoff, dt, skin, max_overlap, ke_stop, tangential_damping,
+!> rolling_stiffness, rolling_damping, rolling_friction (real_slots) and nsteps,
+!> check_every, nthreads, integrator, n_held, ke_stop_from, tangential, rolling
+!> (int_slots), 1-based; nreal and
 !> nint are the arrays' lengths. pypack/native/settle.py holds the same names in the same
 !> order; tests/test_core_api.py checks both against the constants.
 subroutine settle_slots(real_slots, int_slots, nreal, nint)
@@ -90,16 +127,19 @@ subroutine settle_slots(real_slots, int_slots, nreal, nint)
                            rp_poisson, rp_young_wall, rp_poisson_wall, rp_damping, rp_friction, &
                            rp_wall_friction, rp_gravity, rp_drag, rp_vfluid, rp_alpha1, &
                            rp_beta1, rp_alpha2, rp_beta2, rp_cutoff, rp_dt, rp_skin, &
-                           rp_max_overlap, rp_ke_stop, n_real_params, ip_nsteps, &
-                           ip_check_every, ip_nthreads, ip_integrator, ip_n_held, &
-                           ip_ke_stop_from, n_int_params
+                           rp_max_overlap, rp_ke_stop, rp_tangential_damping, &
+                           rp_rolling_stiffness, rp_rolling_damping, rp_rolling_friction, &
+                           n_real_params, ip_nsteps, ip_check_every, ip_nthreads, ip_integrator, &
+                           ip_n_held, ip_ke_stop_from, ip_tangential, ip_rolling, n_int_params
   implicit none (type, external)
-  integer(c_int), intent(out) :: real_slots(23), int_slots(6), nreal, nint
+  integer(c_int), intent(out) :: real_slots(27), int_slots(8), nreal, nint
   real_slots = [rp_box, rp_period, rp_cylinder_radius, rp_density, rp_young, rp_poisson, &
                 rp_young_wall, rp_poisson_wall, rp_damping, rp_friction, rp_wall_friction, &
                 rp_gravity, rp_drag, rp_vfluid, rp_alpha1, rp_beta1, rp_alpha2, rp_beta2, &
-                rp_cutoff, rp_dt, rp_skin, rp_max_overlap, rp_ke_stop]
-  int_slots = [ip_nsteps, ip_check_every, ip_nthreads, ip_integrator, ip_n_held, ip_ke_stop_from]
+                rp_cutoff, rp_dt, rp_skin, rp_max_overlap, rp_ke_stop, rp_tangential_damping, &
+                rp_rolling_stiffness, rp_rolling_damping, rp_rolling_friction]
+  int_slots = [ip_nsteps, ip_check_every, ip_nthreads, ip_integrator, ip_n_held, ip_ke_stop_from, &
+               ip_tangential, ip_rolling]
   nreal = n_real_params
   nint = n_int_params
 end subroutine settle_slots

@@ -16,8 +16,15 @@
   !> and a step costs two barriers, one after the forces and one after the update; the
   !> list build, the settled test and the progress call add theirs only on the steps that
   !> do them. With one thread the region is inactive and the arithmetic is the serial one.
+  !> With a history law (p%history: Mindlin friction or rolling resistance) the contacts'
+  !> histories come in as history_in (entries (i, j) of history_pairs: j > 0 a particle,
+  !> j = -kind a wall, wall_kind's numbering; values: nd slip components, then nd roll
+  !> components, slip of i relative to j) and go out the same way, for the contacts that
+  !> hold one at the end, in history_out (nh_out entries; status_capacity if they do not
+  !> fit). Without one the arrays are not read.
   subroutine settle(p, n, x, v, w, r, nsteps, check_every, progress, steps_done, nrebuilds, &
-                    max_overlap, ke, ke_step, status)
+                    max_overlap, ke, ke_step, history_pairs, history_in, history_out_pairs, &
+                    history_out, nh_out, status)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n, nsteps, check_every
     procedure(progress_callback) :: progress
@@ -27,9 +34,18 @@
     real(dp), intent(out) :: max_overlap
     real(dp), intent(out) :: ke(:)
     integer, intent(out) :: ke_step(:)
+    integer, intent(in) :: history_pairs(:, :)
+    real(dp), intent(in) :: history_in(:, :)
+    integer, intent(out) :: history_out_pairs(:, :), nh_out
+    real(dp), intent(out) :: history_out(:, :)
 
     real(dp), allocatable :: f(:, :), tq(:, :), mass(:), inv_m(:), inv_j(:), inv_r(:), xref(:, :)
-    type(pair_table) :: pairs                       ! per listed pair: coefficients, state
+    type(pair_table) :: pairs                       ! per listed pair: coefficients, history
+    ! Contact histories (p%history only): per particle and wall kind, and the previous
+    ! list's rows with their histories, from which a list build carries them over.
+    real(dp), allocatable :: wall_slip(:, :, :), wall_roll(:, :, :)
+    type(neighbour_list) :: old
+    real(dp), allocatable :: old_slip(:, :), old_roll(:, :)
     type(cell_grid) :: grid
     type(neighbour_list) :: nl
     type(thread_block), allocatable :: blocks(:)    ! one per thread
@@ -45,9 +61,12 @@
     max_overlap = 0.0_dp
     ke = 0.0_dp
     ke_step = 0
-    if (n == 0 .or. nsteps <= 0) return
+    nh_out = 0
     nm = n - min(n, max(0, p%n_held))          ! moving particles: 1..nm
-    if (nm == 0) return
+    if (n == 0 .or. nsteps <= 0 .or. nm == 0) then
+      if (p%history) call pass_history_through()
+      return
+    end if
 
     allocate(mass(n), inv_m(n), inv_r(n), xref(nd, n), f(nd, n))
     f = 0.0_dp                                 ! entries nm+1..n are scratch, never read
@@ -63,6 +82,14 @@
     end if
     allocate(blocks(max(1, p%nthreads)))
     call classify_pairs(p, n, r, mass, pairs)
+    if (p%history) then
+      allocate(wall_slip(nd, wall_kinds, n), wall_roll(nd, wall_kinds, merge(n, 0, p%use_rolling)))
+      wall_slip = 0.0_dp
+      if (p%use_rolling) wall_roll = 0.0_dp
+      call import_history()
+    else
+      allocate(wall_slip(nd, 0, 0), wall_roll(nd, 0, 0))
+    end if
 
     reach = max(2.0_dp * maxval(r), p%cutoff) + p%skin
     half_skin2 = (0.5_dp * p%skin)**2
@@ -85,7 +112,8 @@
     call rebuild(t, team)
     if (status == status_ok) then
       do step = 1, nsteps
-        call block_forces(p, n, nm, blocks(t), x, v, w, r, mass, inv_r, nl, pairs, f, tq)
+        call block_forces(p, n, nm, blocks(t), x, v, w, r, mass, inv_r, nl, pairs, &
+                          wall_slip, wall_roll, f, tq)
         !$omp barrier
         step_overlap = maxval(blocks(1:team)%overlap)
         if (step_overlap > p%max_overlap) then
@@ -140,6 +168,7 @@
     !$omp end parallel
     if (verdict == interrupted) status = status_interrupted
     if (p%periodic) call wrap_positions(p, 1, n, x)
+    if (p%history .and. status == status_ok) call export_history()
     ! Always report the final state's energy in the last filled sample slot.
     if (nke > 0 .and. status == status_ok) then
       if (isample <= nke) then
@@ -149,6 +178,144 @@
     end if
 
   contains
+
+    !> The previous rows of the first list build: the incoming histories of pairs, as
+    !> rows (i, j > i) with slip as i's relative to j (an entry (j, i) has its slip
+    !> negated; roll is the same either way), and those of the wall contacts in place.
+    !> Entries whose both particles are held are left out (they have no row).
+    subroutine import_history()
+      integer :: e, i, j, a, kind
+      integer, allocatable :: fill(:)
+      allocate(old%start(n + 1), fill(n))
+      old%start = 0
+      do e = 1, size(history_pairs, 2)
+        i = history_pairs(1, e)
+        j = history_pairs(2, e)
+        if (j < 0) then
+          kind = -j
+          if (i <= nm) then
+            wall_slip(:, kind, i) = history_in(1:nd, e)
+            if (p%use_rolling) wall_roll(:, kind, i) = history_in(nd + 1:2 * nd, e)
+          end if
+        else if (min(i, j) <= nm) then
+          old%start(min(i, j) + 1) = old%start(min(i, j) + 1) + 1
+        end if
+      end do
+      old%start(1) = 1
+      do i = 1, n
+        old%start(i + 1) = old%start(i + 1) + old%start(i)
+      end do
+      old%npairs = old%start(n + 1) - 1
+      allocate(old%items(max(1, old%npairs)), old_slip(nd, max(1, old%npairs)), &
+               old_roll(nd, merge(max(1, old%npairs), 0, p%use_rolling)))
+      fill = old%start(1:n)
+      do e = 1, size(history_pairs, 2)
+        i = history_pairs(1, e)
+        j = history_pairs(2, e)
+        if (j < 0 .or. min(i, j) > nm) cycle
+        a = fill(min(i, j))
+        fill(min(i, j)) = a + 1
+        old%items(a) = max(i, j)
+        old_slip(:, a) = merge(1.0_dp, -1.0_dp, i < j) * history_in(1:nd, e)
+        if (p%use_rolling) old_roll(:, a) = history_in(nd + 1:2 * nd, e)
+      end do
+    end subroutine import_history
+
+    !> The histories of the contacts that hold one (a non-zero slip or roll), pairs then
+    !> walls, into history_out; status_capacity if they do not fit.
+    subroutine export_history()
+      integer :: i, k, kind
+      do i = 1, nm
+        do k = nl%start(i), nl%start(i + 1) - 1
+          if (any(pairs%slip(:, k) /= 0.0_dp)) then
+            call put(i, nl%items(k), pairs%slip(:, k), k, .false.)
+          else if (p%use_rolling) then
+            if (any(pairs%roll(:, k) /= 0.0_dp)) call put(i, nl%items(k), pairs%slip(:, k), &
+                                                          k, .false.)
+          end if
+        end do
+      end do
+      do i = 1, nm
+        do kind = 1, wall_kinds
+          if (any(wall_slip(:, kind, i) /= 0.0_dp)) then
+            call put(i, -kind, wall_slip(:, kind, i), kind, .true.)
+          else if (p%use_rolling) then
+            if (any(wall_roll(:, kind, i) /= 0.0_dp)) &
+              call put(i, -kind, wall_slip(:, kind, i), kind, .true.)
+          end if
+        end do
+      end do
+      if (nh_out > size(history_out_pairs, 2)) status = status_capacity
+    end subroutine export_history
+
+    !> One outgoing entry (counted even where it does not fit).
+    subroutine put(i, j, slip, slot, wall)
+      integer, intent(in) :: i, j, slot
+      real(dp), intent(in) :: slip(nd)
+      logical, intent(in) :: wall
+      nh_out = nh_out + 1
+      if (nh_out > size(history_out_pairs, 2)) return
+      history_out_pairs(:, nh_out) = [i, j]
+      history_out(1:nd, nh_out) = slip
+      history_out(nd + 1:2 * nd, nh_out) = 0.0_dp
+      if (p%use_rolling) then
+        if (wall) then
+          history_out(nd + 1:2 * nd, nh_out) = wall_roll(:, slot, i)
+        else
+          history_out(nd + 1:2 * nd, nh_out) = pairs%roll(:, slot)
+        end if
+      end if
+    end subroutine put
+
+    !> A stage with nothing to run keeps the incoming histories as they are.
+    subroutine pass_history_through()
+      integer :: e
+      nh_out = size(history_pairs, 2)
+      if (nh_out > size(history_out_pairs, 2)) then
+        status = status_capacity
+        return
+      end if
+      do e = 1, nh_out
+        history_out_pairs(:, e) = history_pairs(:, e)
+        history_out(:, e) = history_in(:, e)
+      end do
+    end subroutine pass_history_through
+
+    !> Give each listed pair of the rows first..last the history it had in the previous
+    !> list (the same pair (i, j) of row i), or none: a pair that was not listed was not
+    !> touching. Rows hold a few tens of partners, so a search per pair is cheap.
+    subroutine carry_history(first, last)
+      integer, intent(in) :: first, last
+      integer :: i, k, m
+      do i = first, last
+        do k = nl%start(i), nl%start(i + 1) - 1
+          pairs%slip(:, k) = 0.0_dp
+          if (p%use_rolling) pairs%roll(:, k) = 0.0_dp
+          do m = old%start(i), old%start(i + 1) - 1
+            if (old%items(m) == nl%items(k)) then
+              pairs%slip(:, k) = old_slip(:, m)
+              if (p%use_rolling) pairs%roll(:, k) = old_roll(:, m)
+              exit
+            end if
+          end do
+        end do
+      end do
+    end subroutine carry_history
+
+    !> Keep the current list's rows and histories as the previous ones of the next build.
+    subroutine keep_history_rows()
+      integer :: np
+      np = nl%npairs
+      old%start = nl%start
+      if (size(old%items) < np) then
+        deallocate(old%items, old_slip, old_roll)
+        allocate(old%items(np), old_slip(nd, np), old_roll(nd, merge(np, 0, p%use_rolling)))
+      end if
+      old%items(1:np) = nl%items(1:np)
+      old_slip(:, 1:np) = pairs%slip(:, 1:np)
+      if (p%use_rolling) old_roll(:, 1:np) = pairs%roll(:, 1:np)
+      old%npairs = np
+    end subroutine keep_history_rows
 
     !> Steps after which the k-th of nke kinetic-energy samples is taken.
     pure integer function sample_step(k)
@@ -195,6 +362,7 @@
         !$omp barrier
       end if
       !$omp masked
+      if (p%history .and. nrebuilds > 0) call keep_history_rows()
       call grid_build(grid, x, reach, status, p%period)
       if (allocated(nl%start)) then
         if (size(nl%start) /= n + 1) deallocate(nl%start)
@@ -223,7 +391,7 @@
       end if
       nl%npairs = npairs
       nl%start(nm + 1:n + 1) = npairs + 1    ! held particles' rows are empty
-      call reserve_pairs(pairs, npairs)
+      call reserve_pairs(p, pairs, npairs)
       !$omp end masked
       !$omp barrier
       if (team > 1) then
@@ -282,6 +450,7 @@
       integer :: far, top
       associate (b => blocks(t))
         call row_coefficients(p, n, nm, b%lo, b%hi, r, mass, nl, pairs, far)
+        if (p%history) call carry_history(b%lo, b%hi)
         top = max(b%last, far)
         if (allocated(b%spill_f)) then
           ! (a zero-size buffer has bounds 1:0 whatever it was allocated with)
@@ -323,18 +492,25 @@
     end subroutine add_spills
   end subroutine settle
 
-  !> Room for the coefficients and states of npairs listed pairs.
-  subroutine reserve_pairs(pairs, npairs)
+  !> Room for the coefficients and histories of npairs listed pairs (no history without a
+  !> history law; the contents are not kept).
+  subroutine reserve_pairs(p, pairs, npairs)
+    type(settle_params), intent(in) :: p
     type(pair_table), intent(inout) :: pairs
     integer, intent(in) :: npairs
-    integer :: slots
+    integer :: slots, held
     slots = merge(1, max(1, npairs), pairs%alike)    ! alike: one set of coefficients
-    if (allocated(pairs%state)) then
-      if (size(pairs%state) < npairs .or. size(pairs%k) < slots .or. &
-          (pairs%alike .and. size(pairs%k) > 1)) deallocate(pairs%k, pairs%d, pairs%state)
+    held = merge(max(1, npairs), 0, p%history)
+    if (allocated(pairs%k)) then
+      if (size(pairs%k) < slots .or. (pairs%alike .and. size(pairs%k) > 1)) &
+        deallocate(pairs%k, pairs%d)
     end if
-    if (.not. allocated(pairs%state)) then
-      allocate(pairs%k(slots), pairs%d(slots), pairs%state(max(1, npairs)))
+    if (.not. allocated(pairs%k)) allocate(pairs%k(slots), pairs%d(slots))
+    if (allocated(pairs%slip)) then
+      if (size(pairs%slip, 2) < held) deallocate(pairs%slip, pairs%roll)
+    end if
+    if (.not. allocated(pairs%slip)) then
+      allocate(pairs%slip(nd, held), pairs%roll(nd, merge(held, 0, p%use_rolling)))
     end if
   end subroutine reserve_pairs
 
@@ -359,13 +535,16 @@
   !> A block's forces and moments (thread_block): gravity and drag on its moving
   !> particles lo..hi, its rows' pair contacts (partners above b%last into its spill
   !> buffers) and its wall contacts; b%overlap is the largest delta / min(r_i, r_j).
-  subroutine block_forces(p, n, nm, b, x, v, w, r, mass, inv_r, nl, pairs, f, tq)
+  !> wall_slip and wall_roll hold the wall contacts' histories (settle).
+  subroutine block_forces(p, n, nm, b, x, v, w, r, mass, inv_r, nl, pairs, wall_slip, &
+                          wall_roll, f, tq)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n, nm
     type(thread_block), intent(inout) :: b
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
     type(neighbour_list), intent(in) :: nl
     type(pair_table), intent(inout) :: pairs
+    real(dp), intent(inout) :: wall_slip(:, :, :), wall_roll(:, :, :)
     real(dp), intent(inout) :: f(:, :), tq(:, :)
     integer :: i
     real(dp) :: overlap
@@ -384,10 +563,11 @@
     overlap = 0.0_dp
     do i = b%lo, b%hi
       call pair_row(p, i, n, nm, x, v, w, r, inv_r, nl%start, nl%items, pairs%alike, &
-                    pairs%k_alike, pairs%d_alike, pairs%k, pairs%d, pairs%state, f, tq, &
-                    b%last, b%spill_f, b%spill_tq, overlap)
+                    pairs%k_alike, pairs%d_alike, pairs%k, pairs%d, pairs%slip, pairs%roll, &
+                    f, tq, b%last, b%spill_f, b%spill_tq, overlap)
     end do
-    call wall_contacts(p, n, b%walls, x, v, w, r, mass, inv_r, f, tq, overlap)
+    call wall_contacts(p, n, b%walls, x, v, w, r, mass, inv_r, wall_slip, wall_roll, f, tq, &
+                       overlap)
     b%overlap = overlap
   end subroutine block_forces
 
@@ -408,13 +588,20 @@
     real(dp), intent(inout) :: f(:, :), tq(:, :)
     real(dp), intent(out) :: step_overlap
     type(thread_block) :: b
+    real(dp), allocatable :: wall_slip(:, :, :), wall_roll(:, :, :)
     b%lo = 1
     b%hi = nm
     b%last = n
     b%spill_hi = n
     allocate(b%spill_f(nd, n + 1:n), b%spill_tq(ns, n + 1:n))
     b%walls = walls
-    call block_forces(p, n, nm, b, x, v, w, r, mass, inv_r, nl, pairs, f, tq)
+    ! fresh contacts: no wall history yet
+    allocate(wall_slip(nd, merge(wall_kinds, 0, p%history), merge(n, 0, p%history)), &
+             wall_roll(nd, merge(wall_kinds, 0, p%use_rolling), merge(n, 0, p%use_rolling)))
+    if (p%history) wall_slip = 0.0_dp
+    if (p%use_rolling) wall_roll = 0.0_dp
+    call block_forces(p, n, nm, b, x, v, w, r, mass, inv_r, nl, pairs, wall_slip, wall_roll, &
+                      f, tq)
     step_overlap = b%overlap
   end subroutine compute_forces
 
@@ -519,32 +706,35 @@
   !> Rigid walls: the floor x_nd = 0, no lid, and either the planes x_k = 0 and
   !> x_k = box(k) on each lateral axis that is not periodic, or (cylinder) the curved
   !> wall at distance R from the vertical axis through x = y = 0. The pair's law
-  !> (contact_law) with r* = r_i, m* = m_i, the wall's E* and mu_d, and the wall at rest
-  !> with no spin (docs/model.md, section 2).
-  subroutine wall_contacts(p, n, walls, x, v, w, r, mass, inv_r, f, tq, step_overlap)
+  !> (contact_law) with r* = r_i, m* = m_i, the wall's E*, G* and friction, and the wall
+  !> at rest with no spin (docs/model.md, section 2). Each wall kind (wall_kind) keeps
+  !> its contact's history in wall_slip(:, kind, i) and wall_roll(:, kind, i); a
+  !> contact that opens drops it.
+  subroutine wall_contacts(p, n, walls, x, v, w, r, mass, inv_r, wall_slip, wall_roll, f, tq, &
+                           step_overlap)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n, walls(:)
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(:, :), r(n), mass(n), inv_r(n)
+    real(dp), intent(inout) :: wall_slip(:, :, :), wall_roll(:, :, :)
     real(dp), intent(inout) :: f(:, :), tq(:, :), step_overlap
     integer :: i, k, axis
     real(dp) :: normal(nd), rho
     do k = 1, size(walls)             ! the moving particles near a wall, in index order
       i = walls(k)
-      if (x(nd, i) < r(i)) call wall_contact(i, unit_normal(nd, -1.0_dp), r(i) - x(nd, i))
+      call wall(floor_kind, x(nd, i) < r(i), unit_normal(nd, -1.0_dp), r(i) - x(nd, i))
       if (p%cylinder) then
         rho = sqrt(sum(x(1:nd - 1, i)**2))
-        if (rho > p%cylinder_radius - r(i) .and. rho > 0.0_dp) then
-          normal = 0.0_dp
-          normal(1:nd - 1) = x(1:nd - 1, i) / rho              ! outward, towards the wall
-          call wall_contact(i, normal, rho + r(i) - p%cylinder_radius)
-        end if
+        normal = 0.0_dp
+        if (rho > 0.0_dp) normal(1:nd - 1) = x(1:nd - 1, i) / rho   ! outward, towards the wall
+        call wall(cylinder_kind, rho > p%cylinder_radius - r(i) .and. rho > 0.0_dp, normal, &
+                  rho + r(i) - p%cylinder_radius)
         cycle
       end if
       do axis = 1, nd - 1
         if (p%period(axis) > 0.0_dp) cycle
-        if (x(axis, i) < r(i)) call wall_contact(i, unit_normal(axis, -1.0_dp), r(i) - x(axis, i))
-        if (x(axis, i) > p%box(axis) - r(i)) &
-          call wall_contact(i, unit_normal(axis, 1.0_dp), x(axis, i) + r(i) - p%box(axis))
+        call wall(2 * axis, x(axis, i) < r(i), unit_normal(axis, -1.0_dp), r(i) - x(axis, i))
+        call wall(2 * axis + 1, x(axis, i) > p%box(axis) - r(i), unit_normal(axis, 1.0_dp), &
+                  x(axis, i) + r(i) - p%box(axis))
       end do
     end do
 
@@ -558,13 +748,26 @@
       u(axis) = side
     end function unit_normal
 
+    !> Wall kind `kind` of particle i: its contact where it touches, else no history.
+    subroutine wall(kind, touching, wall_normal, delta)
+      integer, intent(in) :: kind
+      logical, intent(in) :: touching
+      real(dp), intent(in) :: wall_normal(nd), delta
+      if (touching) then
+        call wall_contact(kind, wall_normal, delta)
+      else if (p%history) then
+        wall_slip(:, kind, i) = 0.0_dp
+        if (p%use_rolling) wall_roll(:, kind, i) = 0.0_dp
+      end if
+    end subroutine wall
+
     !> Contact of particle i with a wall whose unit normal points from the particle to
     !> the wall, overlapping it by delta.
-    subroutine wall_contact(i, wall_normal, delta)
-      integer, intent(in) :: i
+    subroutine wall_contact(kind, wall_normal, delta)
+      integer, intent(in) :: kind
       real(dp), intent(in) :: wall_normal(nd), delta
-      real(dp) :: fvec(nd), mvec(ns), dv(nd), u(nd), rate
-      type(contact_state) :: state      ! no slot per wall contact yet (see contact_state)
+      real(dp) :: fvec(nd), mvec(ns), mroll(ns), dv(nd), u(nd), vroll(nd), rate, slip(nd), &
+                  roll(nd)
       step_overlap = max(step_overlap, delta * inv_r(i))
       dv = -v(:, i)                                             ! wall velocity minus v_i
       rate = -dot_product(dv, wall_normal)                      ! d(delta)/dt
@@ -576,18 +779,30 @@
         if (p%rotations) u = u - spin_cross(w(:, i), r(i) * wall_normal)
         u = u - dot_product(u, wall_normal) * wall_normal
       end if
-      call contact_law(nd, wall_normal, delta, rate, hertz_stiffness(p%estar_wall, r(i)), &
+      vroll = 0.0_dp
+      slip = 0.0_dp
+      roll = 0.0_dp
+      if (p%use_rolling) then
+        vroll = -r(i) * spin_cross(w(:, i), wall_normal)        ! r* (w_i - 0) x (-n), r* = r_i
+        roll = wall_roll(:, kind, i)
+      end if
+      if (p%history) slip = wall_slip(:, kind, i)
+      call contact_law(nd, p%wall_law, wall_normal, delta, rate, &
+                       hertz_stiffness(p%estar_wall, r(i)), &
                        damping_coefficient(p%estar_wall, r(i), mass(i), p%damping), &
-                       p%wall_friction, u, p%rotations, state, fvec, mvec)
+                       u, vroll, r(i), p%rotations, slip, roll, fvec, mvec, mroll)
+      if (p%history) wall_slip(:, kind, i) = slip
+      if (p%use_rolling) wall_roll(:, kind, i) = roll
       f(:, i) = f(:, i) + fvec
       if (p%rotations) tq(:, i) = tq(:, i) + r(i) * mvec
+      if (p%use_rolling) tq(:, i) = tq(:, i) + mroll
     end subroutine wall_contact
   end subroutine wall_contacts
 
   !> Law coefficients of every listed pair, computed once per list build: Hertz stiffness
   !> k = (4/3) E* sqrt(r*) (paper eq. 7, corrected: docs/model.md, section 6) and
   !> Wellmann-Wriggers damping d = 2 xi sqrt(2 sqrt(r*) E* m*) (eq. 10), with r* and m* of
-  !> eqs. 8 and 11. The contact states are made fresh (they hold nothing yet).
+  !> eqs. 8 and 11. The contacts are fresh: no history.
   subroutine pair_coefficients(p, n, r, mass, nl, pairs)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: n
@@ -596,8 +811,10 @@
     type(pair_table), intent(inout) :: pairs
     integer :: far
     call classify_pairs(p, n, r, mass, pairs)
-    call reserve_pairs(pairs, nl%npairs)
+    call reserve_pairs(p, pairs, nl%npairs)
     call row_coefficients(p, n, n, 1, n, r, mass, nl, pairs, far)
+    if (size(pairs%slip) > 0) pairs%slip = 0.0_dp
+    if (size(pairs%roll) > 0) pairs%roll = 0.0_dp
   end subroutine pair_coefficients
 
   !> pair_coefficients of the rows first..last (pairs holds room for them); far is the
@@ -616,7 +833,6 @@
       do i = first, last
         do k = nl%start(i), nl%start(i + 1) - 1
           if (nl%items(k) <= nm) far = max(far, nl%items(k))
-          pairs%state(k) = contact_state()
         end do
       end do
       return
@@ -629,14 +845,14 @@
         mstar = mass(i) * mass(j) / (mass(i) + mass(j))
         pairs%k(k) = hertz_stiffness(p%estar, rstar)
         pairs%d(k) = damping_coefficient(p%estar, rstar, mstar, p%damping)
-        pairs%state(k) = contact_state()
       end do
     end do
   end subroutine row_coefficients
 
   !> Forces of the pairs (i, j > i) in particle i's neighbour row: the contact law
   !> (contact_law: Hertz with damping, coefficients from pair_coefficients, sliding
-  !> friction and its moments) on each touching pair with its state slot, and the
+  !> friction and its moments, or the Mindlin spring and rolling resistance with the
+  !> pair's history slot k in slip and roll) on each touching pair, and the
   !> near-field force within its cut-off. The Fortran unit tests check both against
   !> hand-computed forces.
   !> Two passes over the row, in chunks: a branch-free pass gathers the listed pairs that
@@ -647,15 +863,16 @@
   !> A partner j <= last gets its reaction in f and tq; a moving one above last (a later
   !> thread's, see thread_block) in spill_f and spill_tq; a held one above last none (held
   !> particles do not move: their forces are never read).
+  !> A listed pair that does not touch drops its history (p%history only).
   subroutine pair_row(p, i, n, nm, x, v, w, r, inv_r, start, items, alike, k_alike, d_alike, &
-                      pair_k, pair_d, state, f, tq, last, spill_f, spill_tq, step_overlap)
+                      pair_k, pair_d, slip, roll, f, tq, last, spill_f, spill_tq, step_overlap)
     type(settle_params), intent(in) :: p
     integer, intent(in) :: i, n, nm, last
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(ns, *), r(n), inv_r(n)
     integer, intent(in) :: start(n + 1), items(*)
     logical, intent(in) :: alike                  ! one radius: k_alike, d_alike for all pairs
     real(dp), intent(in) :: k_alike, d_alike, pair_k(*), pair_d(*)
-    type(contact_state), intent(inout) :: state(*)
+    real(dp), intent(inout) :: slip(nd, *), roll(nd, *)
     real(dp), intent(inout) :: f(nd, n), tq(ns, *), spill_f(nd, last + 1:*), &
                                spill_tq(ns, last + 1:*), step_overlap
     integer, parameter :: chunk = 64
@@ -663,9 +880,13 @@
     real(dp) :: cd2(chunk)
     real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), nvec(nd), dv(nd), u(nd), fi(nd), fvec(nd), &
                 mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, fnear, rc2, overlap, kc, dc, &
-                half_period(nd)
+                half_period(nd), vroll(nd), mroll(ns), sk(nd), rk(nd), rstar
 
     half_period = minimum_image_bounds(p)
+    sk = 0.0_dp
+    rk = 0.0_dp
+    vroll = 0.0_dp
+    rstar = 0.0_dp
     ri = r(i)
     xi = x(:, i)
     vi = v(:, i)
@@ -689,6 +910,7 @@
         cd2(nc + 1) = d2
         nc = nc + merge(1, 0, d2 < rs * rs)
       end do
+      if (p%history) call drop_open(k0, min(kend, k0 + chunk - 1))
       do c = 1, nc
         k = ck(c)
         j = items(k)
@@ -719,16 +941,31 @@
           kc = pair_k(k)
           dc = pair_d(k)
         end if
-        call contact_law(nd, nvec, delta, rate, kc, dc, p%friction, u, &
-                         p%rotations, state(k), fvec, mvec)
+        if (p%history) then
+          sk = slip(:, k)
+          if (p%use_rolling) then
+            rk = roll(:, k)
+            rstar = ri * rj / rs
+            vroll = -rstar * spin_cross(w(:, i) - w(:, j), nvec)   ! r* (w_i - w_j) x (-n)
+          end if
+        end if
+        call contact_law(nd, p%pair_law, nvec, delta, rate, kc, dc, u, vroll, rstar, &
+                         p%rotations, sk, rk, fvec, mvec, mroll)
+        if (p%history) then
+          slip(:, k) = sk
+          if (p%use_rolling) roll(:, k) = rk
+        end if
         fi = fi + fvec
         if (p%rotations .and. p%use_friction) ti = ti + ri * mvec  ! m = r^C x F_t on i and j
+        if (p%use_rolling) ti = ti + mroll                         ! rolling: mroll on i, -mroll on j
         if (j <= last) then
           f(:, j) = f(:, j) - fvec
           if (p%rotations .and. p%use_friction) tq(:, j) = tq(:, j) + rj * mvec
+          if (p%use_rolling) tq(:, j) = tq(:, j) - mroll
         else if (j <= nm) then            ! a held partner's reaction is never used
           spill_f(:, j) = spill_f(:, j) - fvec
           if (p%rotations .and. p%use_friction) spill_tq(:, j) = spill_tq(:, j) + rj * mvec
+          if (p%use_rolling) spill_tq(:, j) = spill_tq(:, j) - mroll
         end if
       end do
     end do
@@ -754,6 +991,26 @@
     step_overlap = overlap
     f(:, i) = f(:, i) + fi
     if (p%rotations) tq(:, i) = tq(:, i) + ti
+
+  contains
+
+    !> No history for the listed pairs of slots first..last that the gather pass did not
+    !> find touching (ck(1:nc), in increasing order).
+    subroutine drop_open(first, last)
+      integer, intent(in) :: first, last
+      integer :: m, c
+      c = 1
+      do m = first, last
+        if (c <= nc) then
+          if (ck(c) == m) then
+            c = c + 1
+            cycle
+          end if
+        end if
+        slip(:, m) = 0.0_dp
+        if (p%use_rolling) roll(:, m) = 0.0_dp
+      end do
+    end subroutine drop_open
   end subroutine pair_row
 
   !> One theta = 0 step (docs/model.md, section 3) of the particles first..last (moving

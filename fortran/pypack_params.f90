@@ -7,7 +7,8 @@
 module pypack_params
   use, intrinsic :: iso_c_binding, only: c_int
   use pypack_kinds, only: dp
-  use pypack_contact, only: contact_state, effective_modulus
+  use pypack_contact, only: contact_model, effective_modulus, effective_shear_modulus, &
+                            tangential_sliding, tangential_mindlin, rolling_none, rolling_sds
   implicit none (type, external)
   private
   public :: settle_params, pair_table, thread_block, progress_callback, params_from_arrays
@@ -15,9 +16,10 @@ module pypack_params
   public :: rp_box, rp_period, rp_cylinder_radius, rp_density, rp_young, rp_poisson, &
             rp_young_wall, rp_poisson_wall, rp_damping, rp_friction, rp_wall_friction, &
             rp_gravity, rp_drag, rp_vfluid, rp_alpha1, rp_beta1, rp_alpha2, rp_beta2, &
-            rp_cutoff, rp_dt, rp_skin, rp_max_overlap, rp_ke_stop, n_real_params
+            rp_cutoff, rp_dt, rp_skin, rp_max_overlap, rp_ke_stop, rp_tangential_damping, &
+            rp_rolling_stiffness, rp_rolling_damping, rp_rolling_friction, n_real_params
   public :: ip_nsteps, ip_check_every, ip_nthreads, ip_integrator, ip_n_held, &
-            ip_ke_stop_from, n_int_params
+            ip_ke_stop_from, ip_tangential, ip_rolling, n_int_params
 
   integer, parameter :: integrator_algorithm2 = 0      !< paper's Algorithm 2: x(t+dt) = x(t) + dt v(t+dt)
   integer, parameter :: integrator_forward_euler = 1   !< eq. 21 read literally: x(t+dt) = x(t) + dt v(t)
@@ -47,7 +49,11 @@ module pypack_params
   integer, parameter :: rp_skin = 27
   integer, parameter :: rp_max_overlap = 28      !< bound on delta / min(r_i, r_j)
   integer, parameter :: rp_ke_stop = 29
-  integer, parameter :: n_real_params = 29
+  integer, parameter :: rp_tangential_damping = 30   !< Mindlin x_gamma,t
+  integer, parameter :: rp_rolling_stiffness = 31    !< sds k_roll, N/m
+  integer, parameter :: rp_rolling_damping = 32      !< sds gamma_roll, N s/m
+  integer, parameter :: rp_rolling_friction = 33     !< sds mu_roll
+  integer, parameter :: n_real_params = 33
   ! Slots of the integer parameter array.
   integer, parameter :: ip_nsteps = 1
   integer, parameter :: ip_check_every = 2       !< steps between progress calls (0: none)
@@ -55,7 +61,9 @@ module pypack_params
   integer, parameter :: ip_integrator = 4
   integer, parameter :: ip_n_held = 5
   integer, parameter :: ip_ke_stop_from = 6
-  integer, parameter :: n_int_params = 6
+  integer, parameter :: ip_tangential = 7        !< 0 sliding, 1 Mindlin (pypack_contact)
+  integer, parameter :: ip_rolling = 8           !< 0 none, 1 sds
+  integer, parameter :: n_int_params = 8
 
   type :: settle_params
     real(dp) :: box(3) = 0.0_dp          !< domain lengths (L, B) along the lateral axes, m
@@ -86,17 +94,23 @@ module pypack_params
     logical :: use_nearfield = .false.
     logical :: periodic = .false.        !< some lateral axis is periodic: minimum images
     logical :: cylinder = .false.        !< curved wall instead of the lateral planes (3D)
+    type(contact_model) :: pair_law      !< tangential and rolling sub-models between particles
+    type(contact_model) :: wall_law      !< ... and against the walls
+    logical :: history = .false.         !< some contact keeps a history (Mindlin or rolling)
+    logical :: use_rolling = .false.     !< rolling resistance (needs rotations)
   end type settle_params
 
   !> Per listed pair, in the neighbour list's order (slot k of row i is pair (i, items(k))):
   !> the law's coefficients, computed at each list build (docs/model.md, section 2), and
-  !> the contact's state (pypack_contact's contact_state, empty today). When all
-  !> particles have one radius (alike), every pair has the same coefficients: they are
-  !> held once, in k_alike and d_alike, and k and d hold no entry per pair.
+  !> the contact's history (pypack_contact's mindlin_friction and sds_rolling), carried
+  !> from list to list by pair identity. When all particles have one radius (alike),
+  !> every pair has the same coefficients: they are held once, in k_alike and d_alike,
+  !> and k and d hold no entry per pair. A scene without history holds no slip or roll.
   type :: pair_table
     real(dp), allocatable :: k(:)                    !< Hertz stiffness (4/3) E* sqrt(r*)
     real(dp), allocatable :: d(:)                    !< damping 2 xi sqrt(2 sqrt(r*) E* m*)
-    type(contact_state), allocatable :: state(:)
+    real(dp), allocatable :: slip(:, :)              !< (nd, pairs) Mindlin history, else (nd, 0)
+    real(dp), allocatable :: roll(:, :)              !< (nd, pairs) rolling history, else (nd, 0)
     logical :: alike = .false.
     real(dp) :: k_alike = 0.0_dp
     real(dp) :: d_alike = 0.0_dp
@@ -146,10 +160,12 @@ contains
     real(dp), intent(in) :: rpar(n_real_params)
     integer, intent(in) :: ipar(n_int_params), nw
     type(settle_params) :: p
-    real(dp) :: young, poisson
+    real(dp) :: young, poisson, young_wall, poisson_wall
 
     young = rpar(rp_young)
     poisson = rpar(rp_poisson)
+    young_wall = rpar(rp_young_wall)
+    poisson_wall = rpar(rp_poisson_wall)
     p%box = rpar(rp_box:rp_box + 2)
     p%period = rpar(rp_period:rp_period + 2)
     p%periodic = any(p%period > 0.0_dp)
@@ -182,5 +198,28 @@ contains
     p%use_drag = abs(p%drag) > 0.0_dp
     p%use_nearfield = (abs(p%alpha1) > 0.0_dp .or. abs(p%alpha2) > 0.0_dp) &
                       .and. p%cutoff > 0.0_dp
+    ! Tangential and rolling sub-models (docs/model.md, section 2): k_t = 8 G* a is held
+    ! as 6 G* / E* times the Hertz k sqrt(delta), a = sqrt(delta r*).
+    p%pair_law%tangential = merge(tangential_mindlin, tangential_sliding, &
+                                  ipar(ip_tangential) == tangential_mindlin)
+    p%pair_law%rolling = merge(rolling_sds, rolling_none, ipar(ip_rolling) == rolling_sds)
+    p%pair_law%mu = p%friction
+    p%pair_law%damping_t = rpar(rp_tangential_damping)
+    p%pair_law%k_roll = rpar(rp_rolling_stiffness)
+    p%pair_law%gamma_roll = rpar(rp_rolling_damping)
+    p%pair_law%mu_roll = rpar(rp_rolling_friction)
+    p%pair_law%dt = p%dt
+    p%wall_law = p%pair_law
+    p%wall_law%mu = p%wall_friction
+    if (p%estar > 0.0_dp) p%pair_law%kt_ratio = 6.0_dp * effective_shear_modulus( &
+      young, poisson, young, poisson) / p%estar
+    if (p%estar_wall > 0.0_dp) p%wall_law%kt_ratio = 6.0_dp * effective_shear_modulus( &
+      young, poisson, young_wall, poisson_wall) / p%estar_wall
+    p%use_rolling = p%pair_law%rolling == rolling_sds .and. p%rotations
+    p%history = p%pair_law%tangential == tangential_mindlin .or. p%use_rolling
+    if (.not. p%use_rolling) then
+      p%pair_law%rolling = rolling_none
+      p%wall_law%rolling = rolling_none
+    end if
   end function params_from_arrays
 end module pypack_params

@@ -71,7 +71,8 @@ def test_python_parameter_slots_equal_the_fortran_constants() -> None:
     assert width == {k: 3 if k in ("box", "period", "vfluid") else 1 for k in REAL_PARAMETERS}
     n_real = int(re.search(r"n_real_params = (\d+)", source).group(1))
     n_int = int(re.search(r"n_int_params = (\d+)", source).group(1))
-    assert (slots.n_real, slots.n_int) == (n_real, n_int) == (sum(width.values()), 6)
+    assert (slots.n_real, slots.n_int) == (n_real, n_int) == \
+        (sum(width.values()), len(INTEGER_PARAMETERS))
 
 
 def test_parameter_arrays_are_filled_by_name_and_refuse_missing_or_unknown_names() -> None:
@@ -101,9 +102,10 @@ def _settle_parameters(integrator: int) -> tuple[dict, dict]:
             "poisson_wall": 0.25, "damping": 0.1, "friction": 0.0, "wall_friction": 0.0,
             "gravity": 2.0, "drag": 0.0, "vfluid": np.zeros(3), "alpha1": 0.0, "beta1": 0.0,
             "alpha2": 0.0, "beta2": 0.0, "cutoff": 0.0, "dt": 1e-5, "skin": 0.002,
-            "max_overlap": 0.1, "ke_stop": 0.0}
+            "max_overlap": 0.1, "ke_stop": 0.0, "tangential_damping": 1.0,
+            "rolling_stiffness": 0.0, "rolling_damping": 0.0, "rolling_friction": 0.0}
     integer = {"nsteps": 10, "check_every": 0, "nthreads": 1, "integrator": integrator,
-               "n_held": 0, "ke_stop_from": 0}
+               "n_held": 0, "ke_stop_from": 0, "tangential": 0, "rolling": 0}
     return real, integer
 
 
@@ -115,7 +117,9 @@ def _settle_args(integrator: int, **integers: int) -> dict:
     n = 2
     return dict(x=np.asfortranarray([[0.1, 0.3], [0.1, 0.1]]), v=np.zeros((2, n), order="F"),
                 w=np.zeros((1, 0), order="F"), r=np.full(n, 0.01), rpar=rpar, ipar=ipar,
-                nke=2, progress=lambda steps: 0)
+                nke=2, progress=lambda steps: 0,
+                history_pairs=np.zeros((2, 1), dtype=np.intc, order="F"),
+                history_in=np.zeros((4, 1), order="F"), nh=0, capacity=1)
 
 
 def test_settle_refuses_parameter_arrays_of_another_length() -> None:

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .. import _core
-from ..errors import ParameterError
+from ..errors import ParameterError, PypackError
 from ..scene.container import Scene
 from ..scene.physics import masses, time_step
 from .convert import (
@@ -31,7 +31,7 @@ from .convert import (
     real_array,
 )
 from .rsa import container
-from .state import State
+from .state import ContactHistory, State
 from .status import INTEGRATORS, Status, raise_for_status
 
 #: Kinetic-energy samples returned per settling stage.
@@ -44,9 +44,13 @@ REAL_PARAMETERS = (
     "box", "period", "cylinder_radius", "density", "young", "poisson", "young_wall",
     "poisson_wall", "damping", "friction", "wall_friction", "gravity", "drag", "vfluid",
     "alpha1", "beta1", "alpha2", "beta2", "cutoff", "dt", "skin", "max_overlap", "ke_stop",
+    "tangential_damping", "rolling_stiffness", "rolling_damping", "rolling_friction",
 )
 INTEGER_PARAMETERS = ("nsteps", "check_every", "nthreads", "integrator", "n_held",
-                      "ke_stop_from")
+                      "ke_stop_from", "tangential", "rolling")
+#: The core's codes of the tangential and rolling laws (fortran/pypack_contact.f90).
+TANGENTIAL_LAWS = {"sliding": 0, "mindlin": 1}
+ROLLING_LAWS = {"none": 0, "sds": 1}
 
 
 @dataclass(frozen=True)
@@ -168,7 +172,7 @@ class _Interrupts:
 
 def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration: float,
              spins: Any = None, *, threads: int = 1, held: Any = None,
-             dt: float | None = None) -> State:
+             dt: float | None = None, history: ContactHistory | None = None) -> State:
     """Run one settling stage (no RSA): the whole time loop runs in the compiled core.
 
     Parameters
@@ -194,11 +198,17 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
     dt : float, optional
         The time step, s: a run's one step, as :func:`pypack.generate` passes it; default
         :func:`pypack.scene.physics.time_step` of the scene (docs/model.md §3).
+    history : ContactHistory, optional
+        The contacts' histories at the start, under a history law (``material.tangential
+        = "mindlin"`` or ``material.rolling = "sds"``); default none (fresh contacts).
+        Ignored without a history law.
 
     Returns
     -------
     State
-        ``info["particle_steps"]`` counts the moving particles only.
+        ``info["particle_steps"]`` counts the moving particles only; ``history`` holds
+        the histories at the end under a history law (entries between held particles
+        pass through unchanged).
     """
     dim = scene.domain.dimension
     r = real_array(radii, "radii").reshape(-1)
@@ -228,19 +238,25 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
         raise ParameterError(
             f"duration = {duration:g} s at dt = {dt:.3g} s is {nsteps:.3g} steps, more than "
             f"the {INT32_MAX} steps one settling stage can count; shorten the stage")
+    mat = scene.material
+    keeps_history = mat.history
+    if keeps_history:
+        history = (ContactHistory.empty(dim) if history is None else
+                   ContactHistory.checked(history.pairs, history.values, n, dim))
     if n == 0:
         empty = np.zeros((0, dim))
         return State(empty, empty.copy(), (np.zeros(0) if dim == 2 else np.zeros((0, 3)))
                      if rotations else None,
                      {"steps": 0, "wall_time_s": 0.0, "max_overlap": 0.0,
                       "kinetic_energy": np.zeros(0), "kinetic_energy_steps": np.zeros(0, int),
-                      "rebuilds": 0, "particle_steps": 0, "dt": dt, "threads": threads})
+                      "rebuilds": 0, "particle_steps": 0, "dt": dt, "threads": threads},
+                     ContactHistory.empty(dim) if keeps_history else None)
     # ke_stop is tested only once a new layer has had time to fall through its slab.
     g = scene.forces.gravity
     fall = np.sqrt(2.0 * scene.layers.thickness / g) if g > 0.0 else 0.0
     ke_stop = stage_end_energy(r[~hold], scene)
     ke_stop_from = int(np.ceil(fall / dt)) if ke_stop > 0.0 else 0
-    mat, frc = scene.material, scene.forces
+    frc = scene.forces
     nf = frc.nearfield
     box, period, cylinder_radius = container(scene)
     vfluid = np.zeros(3)
@@ -270,27 +286,62 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
          "gravity": frc.gravity, "drag": frc.drag, "vfluid": vfluid,
          "alpha1": nf.alpha1, "beta1": nf.beta1, "alpha2": nf.alpha2, "beta2": nf.beta2,
          "cutoff": nf.cutoff, "dt": dt, "skin": skin, "max_overlap": dyn.max_overlap,
-         "ke_stop": ke_stop},
+         "ke_stop": ke_stop, "tangential_damping": mat.tangential_damping,
+         "rolling_stiffness": mat.rolling_stiffness, "rolling_damping": mat.rolling_damping,
+         "rolling_friction": mat.rolling_friction},
         {"nsteps": nsteps, "check_every": max(1, min(nsteps, CHECK_PARTICLE_STEPS // n)),
          "nthreads": threads, "integrator": INTEGRATORS[dyn.integrator], "n_held": n_held,
-         "ke_stop_from": min(ke_stop_from, INT32_MAX)})
+         "ke_stop_from": min(ke_stop_from, INT32_MAX),
+         "tangential": TANGENTIAL_LAWS[mat.tangential], "rolling": ROLLING_LAWS[mat.rolling]})
+    back = np.empty_like(order)
+    back[order] = np.arange(n)
+    if keeps_history:
+        # Entries between held particles have no row in the core: they pass around it.
+        assert history is not None
+        passed = _held_only(history, hold)
+        core_in = history.select(~passed).renumbered(back)
+        pairs_in = np.asfortranarray(core_in.pairs.T + np.array([[1], [0]]), dtype=np.intc)
+        pairs_in[1] += (core_in.pairs[:, 1] >= 0)             # particles 1-based, walls -kind
+        values_in = np.asfortranarray(core_in.values.T)
+        capacity = history_capacity(r, dim, dyn.max_overlap, len(core_in))
+    else:
+        pairs_in = np.zeros((2, 0), dtype=np.intc, order="F")
+        values_in = np.zeros((2 * dim, 0), order="F")
+        capacity = 0
+    nh = pairs_in.shape[1]
+    if nh == 0:                       # f2py takes no zero-length dimension here
+        pairs_in = np.zeros((2, 1), dtype=np.intc, order="F")
+        values_in = np.zeros((2 * dim, 1), order="F")
 
     t0 = time.perf_counter()
     interrupts = _Interrupts()
     with interrupts.watching():
-        steps, rebuilds, max_overlap, ke, ke_step, status = _core.settle(
+        (steps, rebuilds, max_overlap, ke, ke_step, pairs_out, values_out, nh_out,
+         status) = _core.settle(
             x=x, v=v, w=w, r=r, rpar=rpar, ipar=ipar, progress=interrupts.progress,
-            nke=KE_SAMPLES)
+            nke=KE_SAMPLES, history_pairs=pairs_in, history_in=values_in, nh=nh,
+            capacity=max(1, capacity))
     wall = time.perf_counter() - t0
     if interrupts.error is not None:
         raise interrupts.error
     if interrupts.stop or status == Status.INTERRUPTED:
         raise KeyboardInterrupt(f"interrupted in the compiled core after {int(steps)} of "
                                 f"{nsteps} steps of a settling stage")
+    if status == Status.CAPACITY and keeps_history:
+        raise PypackError(f"{int(nh_out)} contacts hold a history, more than the "
+                          f"{capacity} the bound of pypack.native.settle.history_capacity "
+                          "allows; please report this scene")
     raise_for_status(int(status), scene, dt, int(steps), float(max_overlap))
     keep = ke_step > 0
-    back = np.empty_like(order)
-    back[order] = np.arange(n)
+    history_out = None
+    if keeps_history:
+        m = int(nh_out)
+        out_pairs = pairs_out[:, :m].T.astype(np.int64)
+        out_pairs[:, 0] -= 1
+        out_pairs[out_pairs[:, 1] > 0, 1] -= 1
+        core_out = ContactHistory(out_pairs, np.ascontiguousarray(values_out[:, :m].T))
+        history_out = ContactHistory.concatenate(
+            [core_out.renumbered(order), history.select(passed)], dim)
     x, v, r = x[:, back], v[:, back], r[back]
     if rotations:
         w = w[:, back]
@@ -303,7 +354,39 @@ def simulate(positions: Any, velocities: Any, radii: Any, scene: Scene, duration
         "rebuilds": int(rebuilds), "particle_steps": int(steps) * (n - n_held), "dt": dt,
         "threads": threads,
     }
-    return State(np.ascontiguousarray(x.T), np.ascontiguousarray(v.T), spins_out, info)
+    return State(np.ascontiguousarray(x.T), np.ascontiguousarray(v.T), spins_out, info,
+                 history_out)
+
+
+def _held_only(history: ContactHistory, hold: np.ndarray) -> np.ndarray:
+    """Entries whose particles are all held (a wall contact: its particle)."""
+    i, j = history.pairs[:, 0], history.pairs[:, 1]
+    partner_held = np.where(j >= 0, hold[np.maximum(j, 0)], True)
+    return hold[i] & partner_held
+
+
+def history_capacity(radii: np.ndarray, dim: int, max_overlap: float, incoming: int) -> int:
+    """A bound on the contacts of a bed that can hold a history: the pairs and the wall
+    contacts the core may return (docs/model.md §2).
+
+    Around a particle of radius R, partners of radius >= r_min that overlap each other and
+    it by at most ``max_overlap`` r_min hold disjoint balls of radius (1 - max_overlap / 2)
+    r_min within R + r_min: seen from the centre, caps of half-angle asin(s), s = that
+    radius / (R + r_min). At most 2 / (1 - cos) such caps fit on a sphere, pi / asin(s)
+    arcs on a circle; each pair is counted from both ends, and a quarter is added for the
+    looser bound on the caps of the partners nearest the centre. A particle touches at
+    most ``dim`` walls (the floor and one plane per lateral axis, or the cylinder).
+    """
+    if radii.size == 0:
+        return max(incoming, 16)
+    r_min = float(radii.min())
+    s = (1.0 - 0.5 * min(max_overlap, 1.0)) * r_min / (radii + r_min)
+    if dim == 3:
+        per = 2.0 / (1.0 - np.sqrt(1.0 - s * s))
+    else:
+        per = np.pi / np.arcsin(s)
+    bound = int(np.ceil(1.25 * 0.5 * float(np.sum(per)))) + dim * radii.size + 16
+    return max(bound, incoming)
 
 
 def stage_end_energy(moving_radii: np.ndarray, scene: Scene) -> float:

@@ -19,6 +19,7 @@ from ..analysis.density import max_height, packing_density, surface_height
 from ..errors import ParameterError, PypackError, RunInterrupted, UnsettledPackWarning
 from ..native.rsa import rng_state
 from ..native.settle import simulate
+from ..native.state import ContactHistory
 from ..native.threads import resolve_threads
 from ..scene.container import Scene
 from ..scene.physics import check_load, check_step, masses, time_step
@@ -64,19 +65,34 @@ def settling_state(positions: np.ndarray, radii: np.ndarray, energy: float,
 
 def _settle_stage(positions: np.ndarray, velocities: np.ndarray, spins: np.ndarray | None,
                   radii: np.ndarray, top: float, scene: Scene, threads: int,
-                  duration: float, dt: float) -> dict[str, Any]:
+                  duration: float, dt: float, history: ContactHistory | None = None
+                  ) -> tuple[dict[str, Any], ContactHistory | None]:
     """One settling stage of the bed, in place, over the active zone (docs/model.md §3);
     particles outside the moving part of the zone are left at rest. Returns the stage's
-    info."""
+    info and, under a history law, the bed's contact histories after it (those of
+    contacts outside the stage are kept as they were)."""
     split = stage_split(positions, radii, top, scene)
+    outside = None
     if split is None:
         index = slice(None)
         held = None
     else:
         index, held = split
+        if history is not None:
+            local = np.full(radii.size, -1, dtype=np.int64)
+            local[index] = np.arange(index.size)
+            partner = history.pairs[:, 1]
+            inside = (local[history.pairs[:, 0]] >= 0) & \
+                np.where(partner >= 0, local[np.maximum(partner, 0)] >= 0, True)
+            outside = history.select(~inside)
+            history = history.select(inside).renumbered(local)
     out = simulate(positions[index], velocities[index], radii[index], scene,
                    duration, spins=None if spins is None else spins[index],
-                   threads=threads, held=held, dt=dt)
+                   threads=threads, held=held, dt=dt, history=history)
+    history = out.history
+    if outside is not None and history is not None:
+        history = ContactHistory.concatenate([history.renumbered(index), outside],
+                                             positions.shape[1])
     if split is not None:
         velocities[:] = 0.0
         if spins is not None:
@@ -85,7 +101,7 @@ def _settle_stage(positions: np.ndarray, velocities: np.ndarray, spins: np.ndarr
     velocities[index] = out.velocities
     if spins is not None:
         spins[index] = out.spins
-    return out.info
+    return out.info, history
 
 
 def default_max_layers(scene: Scene) -> int:
@@ -217,6 +233,9 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     spins = None
     if scene.dynamics.rotations:
         spins = np.zeros(0) if dim == 2 else np.zeros((0, 3))
+    # Contact histories (material.tangential = "mindlin", material.rolling = "sds") are
+    # carried from stage to stage and layer to layer (docs/model.md §2).
+    history = ContactHistory.empty(dim) if scene.material.history else None
     log: dict[str, list[float]] = {k: [] for k in
                                    ("added", "height", "height_max", "kinetic_energy",
                                     "wall_time", "steps", "tries")}
@@ -243,8 +262,8 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
             if spins is not None:
                 spins = np.concatenate([spins, np.zeros((new_r.size,) + spins.shape[1:])])
             t_settle = time.perf_counter()
-            info = _settle_stage(positions, velocities, spins, radii, top, scene, threads,
-                                 scene.dynamics.settle_time, dt)
+            info, history = _settle_stage(positions, velocities, spins, radii, top, scene,
+                                          threads, scene.dynamics.settle_time, dt, history)
             settle_wall = time.perf_counter() - t_settle
             duration = scene.dynamics.settle_time
             height = bed_height(positions, radii, scene)
@@ -252,8 +271,8 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
                 # The layer that completes the bed settles for final_settle_time in all
                 # (docs/model.md §3); a bed that sinks below H_d meanwhile goes on.
                 t_settle = time.perf_counter()
-                more = _settle_stage(positions, velocities, spins, radii, top, scene,
-                                     threads, extra, dt)
+                more, history = _settle_stage(positions, velocities, spins, radii, top,
+                                              scene, threads, extra, dt, history)
                 settle_wall += time.perf_counter() - t_settle
                 info = {**more, **{key: info[key] + more[key] for key in
                                    ("steps", "particle_steps", "wall_time_s", "rebuilds")},

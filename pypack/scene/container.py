@@ -63,6 +63,7 @@ class Scene:
         '`layers.placement = "per-try"` only with the `congruent` and `gaussian` laws.',
         "`domain.height` ≥ 2 r_min, one smallest diameter.",
         "`layers.thickness` ≥ 2 r_max.",
+        '`material.rolling = "sds"` only with `dynamics.rotations = true`.',
     )
 
     domain: Domain
@@ -114,6 +115,10 @@ class Scene:
             raise ParameterError(
                 f"domain.height = {self.domain.height:g} m is below one particle "
                 f"(diameter {2 * self.particles.r_min:g} m)")
+        if self.material.rolling == "sds" and not self.dynamics.rotations:
+            raise ParameterError(
+                'material.rolling = "sds" needs dynamics.rotations = true: a rolling '
+                "resistance acts through the spins")
         if self.layers.thickness < 2.0 * r_max:
             raise ParameterError(
                 f"layers.thickness = {self.layers.thickness:g} m is smaller than the largest "

@@ -261,8 +261,10 @@ class Material(Section):
                            doc="ξ, damping ratio of the normal contact (Wellmann–Wriggers, "
                                "eq. 10).")
     friction: float = spec(0.2, 0.0,
-                            doc="μ_d, dynamic (sliding) friction coefficient between "
-                                "particles (eq. 12); 0 turns friction off.")
+                            doc="μ_d, friction coefficient between particles: the sliding "
+                                "force μ_d F_n of eq. 12 (`tangential = \"sliding\"`) or the "
+                                "Coulomb limit of the spring (`\"mindlin\"`); 0 turns friction "
+                                "off.")
     wall_young: float | None = spec(None, 0.0, lo_open=True, units="Pa",
                                      kind=(float, type(None)), default_doc="`material.young`",
                                      doc="E of the walls.")
@@ -273,6 +275,43 @@ class Material(Section):
                                         default_doc="`material.friction`",
                                         doc="μ_d between a particle and a wall; 0 turns "
                                             "wall friction off.")
+    tangential: str = spec("sliding", choices=("sliding", "mindlin"), kind=str,
+                           doc="Tangential law: `sliding`, the paper's continuous sliding "
+                               "μ_d F_n (eqs. 12–14; LAMMPS `tangential linear_nohistory` "
+                               "with a large damping), or `mindlin`, the Hertz–Mindlin "
+                               "no-slip spring k_t = 8 G* a with history, capped at μ F_n "
+                               "(docs/model.md §2; LAMMPS `tangential mindlin NULL "
+                               "x_gamma_t mu`, LIGGGHTS `tangential history`).")
+    tangential_damping: float = spec(1.0, 0.0,
+                                     doc="x_γ,t of `mindlin`: the tangential damping as a "
+                                         "multiple of the normal one (LAMMPS's x_gamma_t; "
+                                         "LIGGGHTS damps both alike, i.e. 1).")
+    rolling: str = spec("none", choices=("none", "sds"), kind=str,
+                        doc="Rolling resistance: `none`, or `sds`, a spring-dashpot-slider "
+                            "on the rolling displacement with history, capped at μ_r F_n "
+                            "(docs/model.md §2; LAMMPS `rolling sds k_roll gamma_roll "
+                            "mu_roll`; LIGGGHTS's nearest is `rolling_friction epsd2`); "
+                            "needs `dynamics.rotations = true`.")
+    rolling_stiffness: float = spec(0.0, 0.0, units="N/m",
+                                    range_doc="[0, inf) N/m, > 0 with `rolling = \"sds\"`",
+                                    doc="k_roll of `sds` (LAMMPS's k_roll).")
+    rolling_damping: float = spec(0.0, 0.0, units="N s/m",
+                                  doc="γ_roll of `sds` (LAMMPS's gamma_roll).")
+    rolling_friction: float = spec(0.0, 0.0,
+                                   doc="μ_r of `sds`: the rolling force is capped at μ_r F_n, "
+                                       "particles and walls alike (LAMMPS's mu_roll); 0 "
+                                       "turns rolling resistance off.")
+
+    def _check(self) -> None:
+        if self.rolling == "sds" and self.rolling_stiffness <= 0.0:
+            raise ParameterError(
+                'material.rolling_stiffness must be > 0 N/m with material.rolling = "sds", '
+                f"got {self.rolling_stiffness:g}")
+
+    @property
+    def history(self) -> bool:
+        """Whether contacts keep a history (a Mindlin spring or rolling resistance)."""
+        return self.tangential == "mindlin" or self.rolling == "sds"
 
 
 @dataclass(frozen=True)
