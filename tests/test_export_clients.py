@@ -75,6 +75,22 @@ def test_lammps_sliding_law_creeps_where_mindlin_rests(name: str, tmp_path: Path
     assert at[1] > 5 * at[0] and at[1] > AT_REST * mean_diameter(pack), at
 
 
+@needs_lammps
+def test_lammps_runs_a_pack_made_with_the_history_laws(tmp_path: Path) -> None:
+    """A pack settled with Mindlin friction (x_gamma,t = 0.5) and sds rolling exports
+    them as the same LAMMPS sub-models, and LAMMPS keeps it at rest."""
+    pack = settled_pack("box", **{"material.tangential": "mindlin",
+                                  "material.tangential_damping": 0.5,
+                                  "material.rolling": "sds",
+                                  "material.rolling_stiffness": 1000.0,
+                                  "material.rolling_friction": 0.1})
+    cols = run_lammps(pack, tmp_path)
+    text = (tmp_path / "pack.in").read_text()
+    assert "tangential mindlin NULL 0.5 0.2 rolling sds 1000.0 0.0 0.1 limit_damping" in text
+    moved = displacement(pack, np.column_stack([cols["x"], cols["y"], cols["z"]]))
+    assert np.median(moved) < AT_REST * mean_diameter(pack), np.median(moved)
+
+
 def numbers(line: str) -> list[float]:
     return [float(w) for w in line.split() if re.fullmatch(r"-?[0-9.]+(e-?\d+)?", w)]
 

@@ -41,19 +41,26 @@ def check_law(law: str) -> None:
         raise ParameterError(f"--law must be one of {', '.join(LAWS)}, got {law!r}")
 
 
-def _granular(values: RunValues, young: float, mu: float, law: str) -> str:
-    """The ``pair_coeff`` / ``wall/gran granular`` model words of one contact kind."""
+def _granular(values: RunValues, young: float, mu: float, law: str, material: Any) -> str:
+    """The ``pair_coeff`` / ``wall/gran granular`` model words of one contact kind: the
+    scene's own x_gamma,t (``material.tangential_damping``) for mindlin, and its sds
+    rolling resistance (``material.rolling``), which are the same laws (docs/model.md
+    §2)."""
     e, nu = values.restitution.value, values.poisson.value
+    rolling = ""
+    if material.rolling == "sds":
+        rolling = (f" rolling sds {material.rolling_stiffness!r} {material.rolling_damping!r} "
+                   f"{material.rolling_friction!r}")
     if law == "mindlin":
-        tangential = f"tangential mindlin NULL 1.0 {mu!r}"
+        tangential = f"tangential mindlin NULL {float(material.tangential_damping)!r} {mu!r}"
     else:
         if mu > 0.0 and e == 1.0:
             raise ParameterError("--law sliding needs material.damping > 0: LAMMPS's "
                                  "linear_nohistory friction is a multiple of the normal "
                                  "damping; use --law mindlin")
         tangential = f"tangential linear_nohistory {SLIDING_MULTIPLIER:g} {mu!r}"
-    return (f"hertz/material {young!r} {e!r} {nu!r} damping coeff_restitution {tangential} "
-            "limit_damping")
+    return (f"hertz/material {young!r} {e!r} {nu!r} damping coeff_restitution {tangential}"
+            f"{rolling} limit_damping")
 
 
 def lammps_input(pack: Any, data_name: str, *, law: str = "mindlin",
@@ -82,8 +89,9 @@ def lammps_input(pack: Any, data_name: str, *, law: str = "mindlin",
     vert = "z" if dim == 3 else "y"
     wall_young = Sourced(lammps_wall_young(values.wall_modulus.value, values.poisson.value),
                          "2 (1 - nu^2) E*_wall: LAMMPS's wall modulus is E / (2 (1 - nu^2))")
-    pair = _granular(values, values.young.value, values.friction.value, law)
-    wall = _granular(values, wall_young.value, values.wall_friction.value, law)
+    material = pack.scene.material
+    pair = _granular(values, values.young.value, values.friction.value, law, material)
+    wall = _granular(values, wall_young.value, values.wall_friction.value, law, material)
     if dom.cylinder:
         where, boundary = f"cylinder R = {dom.radius!r} m, floor z = 0", "f f m"
     elif dom.periodic:
@@ -99,6 +107,11 @@ def lammps_input(pack: Any, data_name: str, *, law: str = "mindlin",
         ("mu (pairs)", values.friction),
         ("E (walls)", wall_young), ("  E*_wall", values.wall_modulus),
         ("mu (walls)", values.wall_friction),
+        ("x_gamma_t (mindlin)", Sourced(float(material.tangential_damping),
+                                        "material.tangential_damping")),
+        ("rolling", f'material.rolling = "{material.rolling}"'
+         + (" (sds: material.rolling_stiffness, rolling_damping, rolling_friction)"
+            if material.rolling == "sds" else "")),
         ("density (in the data file)", values.density),
         ("g", values.gravity), ("c (fix viscous)", values.drag),
         ("timestep", values.dt), ("neighbor skin", values.skin),

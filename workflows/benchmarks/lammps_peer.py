@@ -26,6 +26,7 @@ Not part of CI. Needs ``pip install lammps==2025.7.22.4.0 mpich`` in the environ
 Usage::
 
     python workflows/benchmarks/lammps_peer.py [--steps 2000] [--repeats 5] [--keep DIR]
+        [--tangential sliding|mindlin] [--rolling K GAMMA MU]
 """
 
 from __future__ import annotations
@@ -127,6 +128,38 @@ def contact_laws(bed: Bed) -> dict[str, dict[str, str]]:
                      f"{2 * xi * math.sqrt(1.5):.4f}, our law exactly; x_gamma,t = {x_t:g}",
         },
     }
+
+
+def with_history(bed: Bed, laws: dict[str, dict[str, str]], tangential: str,
+                 rolling: tuple[float, float, float] | None
+                 ) -> tuple[Bed, dict[str, dict[str, str]]]:
+    """The bed's scene and LAMMPS's laws with the tangential law ``tangential`` and, if
+    given, sds rolling (k_roll, gamma_roll, mu_roll): pypack's ``material.tangential =
+    "mindlin"`` is LAMMPS's ``tangential mindlin NULL x_gamma_t mu``, ``material.rolling =
+    "sds"`` its ``rolling sds`` (docs/model.md §2)."""
+    changes: dict[str, Any] = {"material.tangential": tangential}
+    if rolling is not None:
+        changes.update({"material.rolling": "sds", "material.rolling_stiffness": rolling[0],
+                        "material.rolling_damping": rolling[1],
+                        "material.rolling_friction": rolling[2]})
+    scene = bed.scene.replace(**changes)
+    mat = scene.material
+    out = {}
+    for name, law in laws.items():
+        law = dict(law)
+        for key in ("pair", "wall"):
+            if tangential == "mindlin":
+                law[key] = re.sub(r"tangential linear_nohistory \S+ (\S+)",
+                                  rf"tangential mindlin NULL {mat.tangential_damping:g} \1",
+                                  law[key])
+            if rolling is not None:
+                law[key] = law[key].replace(
+                    " limit_damping", f" rolling sds {rolling[0]:g} {rolling[1]:g} "
+                    f"{rolling[2]:g} limit_damping")
+        law["about"] += f"; tangential {tangential}" + (
+            f", rolling sds {rolling}" if rolling else "")
+        out[name] = law
+    return Bed(bed.label, scene, bed.positions, bed.velocities, bed.spins, bed.radii), out
 
 
 def write_input(path: Path, data: Path, law: dict[str, str], bed: Bed, steps: int,
@@ -233,12 +266,20 @@ def main(argv: list[str] | None = None) -> int:
                         help="settled: the dense bed (default); falling: its start, a "
                              "jittered lattice at rest, few contacts")
     parser.add_argument("--keep", type=Path, help="keep the LAMMPS inputs and logs here")
+    parser.add_argument("--tangential", choices=("sliding", "mindlin"), default="sliding",
+                        help="tangential law of both codes (default: the paper's sliding)")
+    parser.add_argument("--rolling", type=float, nargs=3, metavar=("K", "GAMMA", "MU"),
+                        help="sds rolling resistance in both codes: k_roll N/m, "
+                             "gamma_roll N s/m, mu_roll")
     args = parser.parse_args(argv)
     exe, env = lammps_executable()
     t0 = time.perf_counter()
     print("building the settled bed of example 5.3 ...", file=sys.stderr, flush=True)
     bed = build_bed(3, seed=args.seed)
     laws = contact_laws(bed)                  # damping matched on the settled bed
+    if args.tangential != "sliding" or args.rolling:
+        bed, laws = with_history(bed, laws, args.tangential,
+                                 tuple(args.rolling) if args.rolling else None)
     if args.bed == "falling":
         start = lattice_gas(bed.scene.domain.lateral, bed.n, float(bed.radii[0]),
                             np.random.default_rng(args.seed))
@@ -290,9 +331,9 @@ def main(argv: list[str] | None = None) -> int:
           "| pypack / this | per CPU-s (M) | pypack / this, CPU |")
     print("|---|---|---|---|---|---|---|---|")
     for key, runs in results.items():
-        law = "Hertz + Wellmann-Wriggers, continuous sliding (docs/model.md §2)" \
-            if key == "pypack" \
-            else laws[key]["pair"]
+        mat = bed.scene.material
+        law = (f"Hertz + Wellmann-Wriggers, tangential {mat.tangential}, rolling "
+               f"{mat.rolling} (docs/model.md §2)") if key == "pypack" else laws[key]["pair"]
         speeds = ", ".join(f"{r['mps']:.2f}" for r in runs)
         print(f"| {'pypack' if key == 'pypack' else 'LAMMPS ' + key} | {law} | {med[key]:.2f} "
               f"| {speeds} | {runs[0]['rebuilds']} | {med['pypack'] / med[key]:.2f} "

@@ -21,12 +21,14 @@ README.md in this folder has the mapping, the choices and the findings.
 Usage::
 
     python workflows/peer/run.py [--quick] [--seeds 1 2 3] [--out DIR] [--keep DIR]
+        [--tangential sliding|mindlin] [--rotations both|on|off]
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import re
 import statistics
 import sys
 import time
@@ -87,8 +89,19 @@ def probe_bed(scene: pypack.Scene) -> Bed:
 
 
 def tsuji_law(peer: ModuleType, scene: pypack.Scene) -> dict[str, str]:
-    """pair_coeff and wall/gran arguments of pypack's contact law (lammps_peer's mapping)."""
-    return peer.contact_laws(probe_bed(scene))["tsuji"]
+    """pair_coeff and wall/gran arguments of pypack's contact law (lammps_peer's mapping);
+    with ``material.tangential = "mindlin"`` its tangential part is LAMMPS's ``tangential
+    mindlin NULL x_gamma_t mu`` (the same spring, docs/model.md §2)."""
+    law = dict(peer.contact_laws(probe_bed(scene))["tsuji"])
+    mat = scene.material
+    if mat.tangential == "mindlin":
+        for key in ("pair", "wall"):
+            mu = mat.friction if key == "pair" or mat.wall_friction is None \
+                else mat.wall_friction
+            law[key] = re.sub(r"tangential linear_nohistory \S+ \S+",
+                              f"tangential mindlin NULL {mat.tangential_damping:g} {mu:g}",
+                              law[key])
+    return law
 
 
 # ----------------------------------------------------------------------------- packs
@@ -133,16 +146,17 @@ def run_lammps(lammps_cls: type, law: dict[str, str], scene: pypack.Scene, seed:
             "steps": steps * len(pack.inserted), "version": pack.version}
 
 
-def run_all(base: pypack.Scene, seeds: list[int], maxtry: int,
-            keep: Path | None) -> tuple[list[dict[str, Any]], int]:
-    """Every pack, interleaved: per seed, rotations on then off, exact, fast, LAMMPS."""
+def run_all(base: pypack.Scene, seeds: list[int], maxtry: int, keep: Path | None,
+            spins: tuple[bool, ...] = (True, False)) -> tuple[list[dict[str, Any]], int]:
+    """Every pack, interleaved: per seed, rotations on then off (``spins``), exact, fast,
+    LAMMPS."""
     peer = load_peer()
     lammps_cls = load_lammps()
     law = tsuji_law(peer, base)
     rows = []
     version = 0
     for seed in seeds:
-        for rotations in (True, False):
+        for rotations in spins:
             scene = base.replace(**{"dynamics.rotations": rotations})
             row: dict[str, Any] = {"rotations": rotations, "seed": seed}
             results = {"exact": run_pypack(scene, seed), "fast": run_pypack(scene.fast(), seed),
@@ -272,18 +286,25 @@ def main(argv: list[str] | None = None) -> int:
                         help="output folder (results/)")
     parser.add_argument("--keep", type=Path,
                         help="keep LAMMPS logs and final dumps here")
+    parser.add_argument("--tangential", choices=("sliding", "mindlin"), default="sliding",
+                        help="material.tangential of both codes (default: the paper's "
+                             "sliding); mindlin writes peer_mindlin.md/.csv")
+    parser.add_argument("--rotations", choices=("both", "on", "off"), default="both")
     args = parser.parse_args(argv)
     seeds = args.seeds or ([1] if args.quick else [1, 2, 3])
-    scene = example_scene(args.quick)
+    scene = example_scene(args.quick).replace(**{"material.tangential": args.tangential})
+    spins = {"both": (True, False), "on": (True,), "off": (False,)}[args.rotations]
     maxtry = args.maxtry or scene.layers.max_tries
     if args.keep:
         args.keep.mkdir(parents=True, exist_ok=True)
     args.out.mkdir(parents=True, exist_ok=True)
     machine = format_machine()            # load average at the start
     t0 = time.perf_counter()
-    rows, version = run_all(scene, seeds, maxtry, args.keep)
+    rows, version = run_all(scene, seeds, maxtry, args.keep, spins)
     elapsed = time.perf_counter() - t0
     stem = "peer_quick" if args.quick else "peer"
+    if args.tangential == "mindlin":
+        stem += "_mindlin"
     write_csv(args.out / f"{stem}.csv", rows)
     text = markdown(rows, scene, tsuji_law(load_peer(), scene), version, maxtry, machine,
                     elapsed)
