@@ -18,10 +18,12 @@ fc = meson.get_compiler('fortran')
 # modules, by LTO: -fno-semantic-interposition lets GCC inline the extension's exported
 # module procedures (it would otherwise call each through the PLT, as if another library
 # could replace it), and the composed law is above GCC's -O3 budget for inlining a
-# procedure not declared inline (max-inline-insns-auto = 30; the law needs 60). Called,
-# not inlined, it costs the pair loop 15-30 %. Neither changes any arithmetic.
+# procedure not declared inline (max-inline-insns-auto = 30). With the history
+# sub-models (Mindlin, sds) it needs 200 for the pair loop's copy of the paper's law, whose
+# sub-models are known there, to be inlined and specialised. Called, not inlined, it
+# costs the pair loop 15-30 %. Neither changes any arithmetic.
 fortran_args = fc.get_supported_arguments(['-fno-semantic-interposition',
-                                           '--param=max-inline-insns-auto=60'])
+                                           '--param=max-inline-insns-auto=200'])
 if get_option('native')
   fortran_args += ['-march=native']
 endif

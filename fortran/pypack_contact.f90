@@ -139,6 +139,7 @@ contains
   !> where |F_t| > fcrit = mu |F_n| the force is scaled to fcrit and slip set to the
   !> displacement that gives it (so a slipping contact holds its Coulomb force).
   pure subroutine mindlin_friction(nd, nvec, kt, eta_t, fcrit, u, dt, slip, ft)
+
     integer, intent(in) :: nd
     real(dp), intent(in) :: nvec(nd), kt, eta_t, fcrit, u(nd), dt
     real(dp), intent(inout) :: slip(nd)
@@ -159,7 +160,7 @@ contains
     ft = -kt * slip + eta_t * u
     fmag = sqrt(sum(ft * ft))
     if (fmag > fcrit) then
-      if (any(slip /= 0.0_dp)) then
+      if (any(abs(slip) > 0.0_dp)) then
         ft = ft * (fcrit / fmag)
         slip = (eta_t * u - ft) / kt
       else
@@ -176,6 +177,7 @@ contains
   !> at fcrit = mu_roll |F_n| with the same rescaling; it acts only through the moment
   !> -r* (n x F_r) on i and its opposite on j (composed in contact_law).
   pure subroutine sds_rolling(nd, nvec, k_roll, gamma_roll, fcrit, vroll, dt, roll, fr)
+
     integer, intent(in) :: nd
     real(dp), intent(in) :: nvec(nd), k_roll, gamma_roll, fcrit, vroll(nd), dt
     real(dp), intent(inout) :: roll(nd)
@@ -196,7 +198,7 @@ contains
     fr = -k_roll * roll - gamma_roll * vroll
     fmag = sqrt(sum(fr * fr))
     if (fmag > fcrit) then
-      if (any(roll /= 0.0_dp)) then
+      if (any(abs(roll) > 0.0_dp)) then
         fr = fr * (fcrit / fmag)
         roll = -(fr + gamma_roll * vroll) / k_roll
       else

@@ -227,20 +227,20 @@
       integer :: i, k, kind
       do i = 1, nm
         do k = nl%start(i), nl%start(i + 1) - 1
-          if (any(pairs%slip(:, k) /= 0.0_dp)) then
+          if (any(abs(pairs%slip(:, k)) > 0.0_dp)) then
             call put(i, nl%items(k), pairs%slip(:, k), k, .false.)
           else if (p%use_rolling) then
-            if (any(pairs%roll(:, k) /= 0.0_dp)) call put(i, nl%items(k), pairs%slip(:, k), &
+            if (any(abs(pairs%roll(:, k)) > 0.0_dp)) call put(i, nl%items(k), pairs%slip(:, k), &
                                                           k, .false.)
           end if
         end do
       end do
       do i = 1, nm
         do kind = 1, wall_kinds
-          if (any(wall_slip(:, kind, i) /= 0.0_dp)) then
+          if (any(abs(wall_slip(:, kind, i)) > 0.0_dp)) then
             call put(i, -kind, wall_slip(:, kind, i), kind, .true.)
           else if (p%use_rolling) then
-            if (any(wall_roll(:, kind, i) /= 0.0_dp)) &
+            if (any(abs(wall_roll(:, kind, i)) > 0.0_dp)) &
               call put(i, -kind, wall_slip(:, kind, i), kind, .true.)
           end if
         end do
@@ -719,22 +719,39 @@
     real(dp), intent(inout) :: f(:, :), tq(:, :), step_overlap
     integer :: i, k, axis
     real(dp) :: normal(nd), rho
+    type(contact_model) :: paper_law    ! the paper's sliding friction, no rolling resistance
+    paper_law = contact_model(mu=p%wall_friction)
     do k = 1, size(walls)             ! the moving particles near a wall, in index order
       i = walls(k)
-      call wall(floor_kind, x(nd, i) < r(i), unit_normal(nd, -1.0_dp), r(i) - x(nd, i))
+      if (x(nd, i) < r(i)) then
+        call wall_contact(floor_kind, unit_normal(nd, -1.0_dp), r(i) - x(nd, i))
+      else if (p%history) then
+        call forget(floor_kind)
+      end if
       if (p%cylinder) then
         rho = sqrt(sum(x(1:nd - 1, i)**2))
-        normal = 0.0_dp
-        if (rho > 0.0_dp) normal(1:nd - 1) = x(1:nd - 1, i) / rho   ! outward, towards the wall
-        call wall(cylinder_kind, rho > p%cylinder_radius - r(i) .and. rho > 0.0_dp, normal, &
-                  rho + r(i) - p%cylinder_radius)
+        if (rho > p%cylinder_radius - r(i) .and. rho > 0.0_dp) then
+          normal = 0.0_dp
+          normal(1:nd - 1) = x(1:nd - 1, i) / rho              ! outward, towards the wall
+          call wall_contact(cylinder_kind, normal, rho + r(i) - p%cylinder_radius)
+        else if (p%history) then
+          call forget(cylinder_kind)
+        end if
         cycle
       end if
       do axis = 1, nd - 1
         if (p%period(axis) > 0.0_dp) cycle
-        call wall(2 * axis, x(axis, i) < r(i), unit_normal(axis, -1.0_dp), r(i) - x(axis, i))
-        call wall(2 * axis + 1, x(axis, i) > p%box(axis) - r(i), unit_normal(axis, 1.0_dp), &
-                  x(axis, i) + r(i) - p%box(axis))
+        if (x(axis, i) < r(i)) then
+          call wall_contact(2 * axis, unit_normal(axis, -1.0_dp), r(i) - x(axis, i))
+        else if (p%history) then
+          call forget(2 * axis)
+        end if
+        if (x(axis, i) > p%box(axis) - r(i)) then
+          call wall_contact(2 * axis + 1, unit_normal(axis, 1.0_dp), &
+                            x(axis, i) + r(i) - p%box(axis))
+        else if (p%history) then
+          call forget(2 * axis + 1)
+        end if
       end do
     end do
 
@@ -748,18 +765,12 @@
       u(axis) = side
     end function unit_normal
 
-    !> Wall kind `kind` of particle i: its contact where it touches, else no history.
-    subroutine wall(kind, touching, wall_normal, delta)
+    !> Particle i does not touch wall kind `kind`: no history there.
+    subroutine forget(kind)
       integer, intent(in) :: kind
-      logical, intent(in) :: touching
-      real(dp), intent(in) :: wall_normal(nd), delta
-      if (touching) then
-        call wall_contact(kind, wall_normal, delta)
-      else if (p%history) then
-        wall_slip(:, kind, i) = 0.0_dp
-        if (p%use_rolling) wall_roll(:, kind, i) = 0.0_dp
-      end if
-    end subroutine wall
+      wall_slip(:, kind, i) = 0.0_dp
+      if (p%use_rolling) wall_roll(:, kind, i) = 0.0_dp
+    end subroutine forget
 
     !> Contact of particle i with a wall whose unit normal points from the particle to
     !> the wall, overlapping it by delta.
@@ -767,7 +778,7 @@
       integer, intent(in) :: kind
       real(dp), intent(in) :: wall_normal(nd), delta
       real(dp) :: fvec(nd), mvec(ns), mroll(ns), dv(nd), u(nd), vroll(nd), rate, slip(nd), &
-                  roll(nd)
+                  roll(nd), k, d
       step_overlap = max(step_overlap, delta * inv_r(i))
       dv = -v(:, i)                                             ! wall velocity minus v_i
       rate = -dot_product(dv, wall_normal)                      ! d(delta)/dt
@@ -786,13 +797,18 @@
         vroll = -r(i) * spin_cross(w(:, i), wall_normal)        ! r* (w_i - 0) x (-n), r* = r_i
         roll = wall_roll(:, kind, i)
       end if
-      if (p%history) slip = wall_slip(:, kind, i)
-      call contact_law(nd, p%wall_law, wall_normal, delta, rate, &
-                       hertz_stiffness(p%estar_wall, r(i)), &
-                       damping_coefficient(p%estar_wall, r(i), mass(i), p%damping), &
-                       u, vroll, r(i), p%rotations, slip, roll, fvec, mvec, mroll)
-      if (p%history) wall_slip(:, kind, i) = slip
-      if (p%use_rolling) wall_roll(:, kind, i) = roll
+      k = hertz_stiffness(p%estar_wall, r(i))
+      d = damping_coefficient(p%estar_wall, r(i), mass(i), p%damping)
+      if (p%history) then
+        slip = wall_slip(:, kind, i)
+        call contact_law(nd, p%wall_law, wall_normal, delta, rate, k, d, u, vroll, r(i), &
+                         p%rotations, slip, roll, fvec, mvec, mroll)
+        wall_slip(:, kind, i) = slip
+        if (p%use_rolling) wall_roll(:, kind, i) = roll
+      else                                    ! the paper's law: its sub-models known here
+        call contact_law(nd, paper_law, wall_normal, delta, rate, k, d, u, vroll, r(i), &
+                         p%rotations, slip, roll, fvec, mvec, mroll)
+      end if
       f(:, i) = f(:, i) + fvec
       if (p%rotations) tq(:, i) = tq(:, i) + r(i) * mvec
       if (p%use_rolling) tq(:, i) = tq(:, i) + mroll
@@ -878,11 +894,12 @@
     integer, parameter :: chunk = 64
     integer :: j, k, c, nc, k0, kend, ck(chunk)
     real(dp) :: cd2(chunk)
-    real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), nvec(nd), dv(nd), u(nd), fi(nd), fvec(nd), &
-                mvec(ns), ti(ns), d2, d, rs, ri, rj, delta, rate, fnear, rc2, overlap, kc, dc, &
-                half_period(nd), vroll(nd), mroll(ns), sk(nd), rk(nd), rstar
+    real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), fi(nd), ti(ns), d2, d, rs, ri, fnear, rc2, &
+                overlap, half_period(nd), vroll(nd), mroll(ns), sk(nd), rk(nd), rstar
+    type(contact_model) :: paper_law    ! the paper's sliding friction, no rolling resistance
 
     half_period = minimum_image_bounds(p)
+    paper_law = contact_model(mu=p%friction)
     sk = 0.0_dp
     rk = 0.0_dp
     vroll = 0.0_dp
@@ -910,64 +927,18 @@
         cd2(nc + 1) = d2
         nc = nc + merge(1, 0, d2 < rs * rs)
       end do
-      if (p%history) call drop_open(k0, min(kend, k0 + chunk - 1))
-      do c = 1, nc
-        k = ck(c)
-        j = items(k)
-        dx = x(:, j) - xi
-        if (p%periodic) dx = dx - merge(p%period(1:nd), &
-          merge(-p%period(1:nd), 0.0_dp, dx < -half_period), dx > half_period)
-        d2 = cd2(c)
-        rj = r(j)
-        rs = ri + rj
-        d = sqrt(d2)
-        nvec = dx * (1.0_dp / d)
-        delta = rs - d                                          ! delta > 0 in contact (eq. 9, sign corrected)
-        overlap = max(overlap, delta * max(inv_r(i), inv_r(j)))
-        dv = v(:, j) - vi
-        rate = -sum(dv * nvec)                                  ! d(delta)/dt
-        u = 0.0_dp
-        if (p%use_friction) then
-          ! Tangential contact-point sliding velocity (eq. 14 corrected, docs/model.md, section 6):
-          ! (v_j - r_j w_j x n) - (v_i + r_i w_i x n), minus its normal part -rate n;
-          ! the spin terms are normal to n already.
-          u = dv + rate * nvec
-          if (p%rotations) u = u - spin_cross(rj * w(:, j) + wi, nvec)
-        end if
-        if (alike) then
-          kc = k_alike
-          dc = d_alike
-        else
-          kc = pair_k(k)
-          dc = pair_d(k)
-        end if
-        if (p%history) then
-          sk = slip(:, k)
-          if (p%use_rolling) then
-            rk = roll(:, k)
-            rstar = ri * rj / rs
-            vroll = -rstar * spin_cross(w(:, i) - w(:, j), nvec)   ! r* (w_i - w_j) x (-n)
-          end if
-        end if
-        call contact_law(nd, p%pair_law, nvec, delta, rate, kc, dc, u, vroll, rstar, &
-                         p%rotations, sk, rk, fvec, mvec, mroll)
-        if (p%history) then
-          slip(:, k) = sk
-          if (p%use_rolling) roll(:, k) = rk
-        end if
-        fi = fi + fvec
-        if (p%rotations .and. p%use_friction) ti = ti + ri * mvec  ! m = r^C x F_t on i and j
-        if (p%use_rolling) ti = ti + mroll                         ! rolling: mroll on i, -mroll on j
-        if (j <= last) then
-          f(:, j) = f(:, j) - fvec
-          if (p%rotations .and. p%use_friction) tq(:, j) = tq(:, j) + rj * mvec
-          if (p%use_rolling) tq(:, j) = tq(:, j) - mroll
-        else if (j <= nm) then            ! a held partner's reaction is never used
-          spill_f(:, j) = spill_f(:, j) - fvec
-          if (p%rotations .and. p%use_friction) spill_tq(:, j) = spill_tq(:, j) + rj * mvec
-          if (p%use_rolling) spill_tq(:, j) = spill_tq(:, j) - mroll
-        end if
-      end do
+      ! Two copies of the loop: the paper's law (no history, its sub-models known here)
+      ! and the scene's history law, so that the sliding path carries no history work.
+      if (p%history) then
+        call drop_open(k0, min(kend, k0 + chunk - 1))
+        do c = 1, nc
+          call touching_pair(ck(c), cd2(c), p%pair_law, .true.)
+        end do
+      else
+        do c = 1, nc
+          call touching_pair(ck(c), cd2(c), paper_law, .false.)
+        end do
+      end if
     end do
     if (p%use_nearfield) then
       do k = start(i), kend
@@ -993,6 +964,71 @@
     if (p%rotations) tq(:, i) = tq(:, i) + ti
 
   contains
+
+    !> The contact law of the touching pair in slot k (squared distance d2) with the
+    !> sub-models of law; keeps: law holds a history (its slot in slip and roll).
+    subroutine touching_pair(k, d2, law, keeps)
+      integer, intent(in) :: k
+      real(dp), intent(in) :: d2
+      type(contact_model), intent(in) :: law
+      logical, intent(in) :: keeps
+      integer :: j
+      real(dp) :: dx(nd), nvec(nd), dv(nd), u(nd), fvec(nd), mvec(ns), d, rj, rs, delta, &
+                  rate, kc, dc
+      j = items(k)
+      dx = x(:, j) - xi
+      if (p%periodic) dx = dx - merge(p%period(1:nd), &
+        merge(-p%period(1:nd), 0.0_dp, dx < -half_period), dx > half_period)
+      rj = r(j)
+      rs = ri + rj
+      d = sqrt(d2)
+      nvec = dx * (1.0_dp / d)
+      delta = rs - d                                          ! delta > 0 in contact (eq. 9, sign corrected)
+      overlap = max(overlap, delta * max(inv_r(i), inv_r(j)))
+      dv = v(:, j) - vi
+      rate = -sum(dv * nvec)                                  ! d(delta)/dt
+      u = 0.0_dp
+      if (p%use_friction) then
+        ! Tangential contact-point sliding velocity (eq. 14 corrected, docs/model.md, section 6):
+        ! (v_j - r_j w_j x n) - (v_i + r_i w_i x n), minus its normal part -rate n;
+        ! the spin terms are normal to n already.
+        u = dv + rate * nvec
+        if (p%rotations) u = u - spin_cross(rj * w(:, j) + wi, nvec)
+      end if
+      if (alike) then
+        kc = k_alike
+        dc = d_alike
+      else
+        kc = pair_k(k)
+        dc = pair_d(k)
+      end if
+      if (keeps) then
+        sk = slip(:, k)
+        if (law%rolling == rolling_sds) then
+          rk = roll(:, k)
+          rstar = ri * rj / rs
+          vroll = -rstar * spin_cross(w(:, i) - w(:, j), nvec)   ! r* (w_i - w_j) x (-n)
+        end if
+      end if
+      call contact_law(nd, law, nvec, delta, rate, kc, dc, u, vroll, rstar, p%rotations, &
+                       sk, rk, fvec, mvec, mroll)
+      if (keeps) then
+        slip(:, k) = sk
+        if (law%rolling == rolling_sds) roll(:, k) = rk
+      end if
+      fi = fi + fvec
+      if (p%rotations .and. p%use_friction) ti = ti + ri * mvec  ! m = r^C x F_t on i and j
+      if (law%rolling == rolling_sds) ti = ti + mroll              ! rolling: mroll on i, -mroll on j
+      if (j <= last) then
+        f(:, j) = f(:, j) - fvec
+        if (p%rotations .and. p%use_friction) tq(:, j) = tq(:, j) + rj * mvec
+        if (law%rolling == rolling_sds) tq(:, j) = tq(:, j) - mroll
+      else if (j <= nm) then            ! a held partner's reaction is never used
+        spill_f(:, j) = spill_f(:, j) - fvec
+        if (p%rotations .and. p%use_friction) spill_tq(:, j) = spill_tq(:, j) + rj * mvec
+        if (law%rolling == rolling_sds) spill_tq(:, j) = spill_tq(:, j) - mroll
+      end if
+    end subroutine touching_pair
 
     !> No history for the listed pairs of slots first..last that the gather pass did not
     !> find touching (ck(1:nc), in increasing order).

@@ -259,3 +259,15 @@ def test_bad_history_arrays_are_refused() -> None:
         with pytest.raises(ParameterError, match="history"):
             pypack.simulate(x, v, [R], s, 0.001,
                             history=ContactHistory(np.array(pairs), values))
+
+
+def test_a_scene_without_history_reads_as_before_the_keys_existed() -> None:
+    """The history keys are left out of a scene's TOML while they hold their defaults, so
+    a study's parts made before they existed stay current; set, they round-trip."""
+    plain = scene(tangential="sliding")
+    assert "tangential" not in plain.to_toml() and "rolling" not in plain.to_toml()
+    full = scene(rotations=True, rolling="sds", rolling_stiffness=10.0, rolling_friction=0.1,
+                 tangential_damping=0.5)
+    text = full.to_toml()
+    assert 'tangential = "mindlin"' in text and 'rolling = "sds"' in text
+    assert pypack.Scene.from_toml_text(text) == full

@@ -19,16 +19,20 @@ INF = math.inf
 def spec(default: Any, lo: float = -INF, hi: float = INF, *, lo_open: bool = False,
           hi_open: bool = False, choices: tuple[Any, ...] | None = None, units: str = "",
           kind: type | tuple[type, ...] = float, doc: str = "", default_doc: str = "",
-          range_doc: str = "") -> Any:
+          range_doc: str = "", quiet_default: bool = False) -> Any:
     """A dataclass field with its allowed range, choices, type and units as metadata.
 
     ``doc`` (what the key means), ``default_doc`` (the default in words, where the value
     alone says too little, e.g. "required") and ``range_doc`` (the allowed values in words,
     where a cross-field check narrows them) are read only by the key reference.
+    ``quiet_default``: the key is left out of :meth:`Section.to_dict` (and so of a scene's
+    TOML) while it holds its default, so that a scene that does not use a later key reads
+    as it did before the key existed (a study's parts made then stay current).
     """
     meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open,
             "choices": choices, "units": units, "kind": kind, "doc": doc,
-            "default_doc": default_doc, "range_doc": range_doc}
+            "default_doc": default_doc, "range_doc": range_doc,
+            "quiet_default": quiet_default}
     return field(default=default, metadata=meta)
 
 
@@ -138,6 +142,8 @@ class Section:
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
+            if f.metadata.get("quiet_default") and value == f.default:
+                continue
             if isinstance(value, Section):
                 out[f.name] = value.to_dict()
             elif value is not None:

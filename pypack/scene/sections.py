@@ -275,29 +275,29 @@ class Material(Section):
                                         default_doc="`material.friction`",
                                         doc="μ_d between a particle and a wall; 0 turns "
                                             "wall friction off.")
-    tangential: str = spec("sliding", choices=("sliding", "mindlin"), kind=str,
+    tangential: str = spec("sliding", quiet_default=True, choices=("sliding", "mindlin"), kind=str,
                            doc="Tangential law: `sliding`, the paper's continuous sliding "
                                "μ_d F_n (eqs. 12–14; LAMMPS `tangential linear_nohistory` "
                                "with a large damping), or `mindlin`, the Hertz–Mindlin "
                                "no-slip spring k_t = 8 G* a with history, capped at μ F_n "
                                "(docs/model.md §2; LAMMPS `tangential mindlin NULL "
                                "x_gamma_t mu`, LIGGGHTS `tangential history`).")
-    tangential_damping: float = spec(1.0, 0.0,
+    tangential_damping: float = spec(1.0, 0.0, quiet_default=True,
                                      doc="x_γ,t of `mindlin`: the tangential damping as a "
                                          "multiple of the normal one (LAMMPS's x_gamma_t; "
                                          "LIGGGHTS damps both alike, i.e. 1).")
-    rolling: str = spec("none", choices=("none", "sds"), kind=str,
+    rolling: str = spec("none", quiet_default=True, choices=("none", "sds"), kind=str,
                         doc="Rolling resistance: `none`, or `sds`, a spring-dashpot-slider "
                             "on the rolling displacement with history, capped at μ_r F_n "
                             "(docs/model.md §2; LAMMPS `rolling sds k_roll gamma_roll "
                             "mu_roll`; LIGGGHTS's nearest is `rolling_friction epsd2`); "
                             "needs `dynamics.rotations = true`.")
-    rolling_stiffness: float = spec(0.0, 0.0, units="N/m",
+    rolling_stiffness: float = spec(0.0, 0.0, quiet_default=True, units="N/m",
                                     range_doc="[0, inf) N/m, > 0 with `rolling = \"sds\"`",
                                     doc="k_roll of `sds` (LAMMPS's k_roll).")
-    rolling_damping: float = spec(0.0, 0.0, units="N s/m",
+    rolling_damping: float = spec(0.0, 0.0, quiet_default=True, units="N s/m",
                                   doc="γ_roll of `sds` (LAMMPS's gamma_roll).")
-    rolling_friction: float = spec(0.0, 0.0,
+    rolling_friction: float = spec(0.0, 0.0, quiet_default=True,
                                    doc="μ_r of `sds`: the rolling force is capped at μ_r F_n, "
                                        "particles and walls alike (LAMMPS's mu_roll); 0 "
                                        "turns rolling resistance off.")

@@ -194,11 +194,10 @@ def ratio(rows: list[dict[str, Any]], code: str, kind: str = "wall_s") -> float:
 
 
 def markdown(rows: list[dict[str, Any]], scene: pypack.Scene, law: dict[str, str],
-             version: int, maxtry: int, machine: str, elapsed: float) -> str:
+             version: int, maxtry: int, machine: str, elapsed: float, built: str) -> str:
     """results/peer.md: the table, the means, the speed ratios, the set-up."""
     fast = scene.fast()
     d = scene.domain
-    built = revision(HERE)
     commit = f" (commit {built})" if built else ""
     head = ("| rotations | seed | " + " | ".join(
         f"{LABEL[c]} phi | N | layers | time s" for c in CODES) + " |")
@@ -299,6 +298,7 @@ def main(argv: list[str] | None = None) -> int:
         args.keep.mkdir(parents=True, exist_ok=True)
     args.out.mkdir(parents=True, exist_ok=True)
     machine = format_machine()            # load average at the start
+    built = revision(HERE)                # the checkout whose code this run loads
     t0 = time.perf_counter()
     rows, version = run_all(scene, seeds, maxtry, args.keep, spins)
     elapsed = time.perf_counter() - t0
@@ -307,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
         stem += "_mindlin"
     write_csv(args.out / f"{stem}.csv", rows)
     text = markdown(rows, scene, tsuji_law(load_peer(), scene), version, maxtry, machine,
-                    elapsed)
+                    elapsed, built)
     (args.out / f"{stem}.md").write_text(text)
     print(text)
     return 0
