@@ -271,3 +271,54 @@ def test_a_scene_without_history_reads_as_before_the_keys_existed() -> None:
     text = full.to_toml()
     assert 'tangential = "mindlin"' in text and 'rolling = "sds"' in text
     assert pypack.Scene.from_toml_text(text) == full
+
+
+# ------------------------------------------------------------------------- the time step
+
+def test_spring_factor_of_the_mindlin_spring() -> None:
+    """At one overlap k_t / k_n' = 8 G* a / (2 E* a) = 4 G*/E*, and with the spins free the
+    tangential inertia is 7/2 times smaller: the tangential vibration is sqrt(3.5 x 4 G*/E*)
+    times the normal one (1.73 for nu = 0.25); rotations off: below 1, so 1."""
+    from pypack.scene.physics import spring_factor
+
+    expected = math.sqrt(3.5 * 4.0 * G_STAR / E_STAR)
+    assert expected == pytest.approx(math.sqrt(3.0), rel=1e-12)
+    assert spring_factor(scene(rotations=True)) == pytest.approx(expected, rel=1e-12)
+    assert spring_factor(scene(rotations=False)) == 1.0
+    assert spring_factor(scene(rotations=True, tangential="sliding")) == 1.0
+    stiff_roll = scene(rotations=True, rolling="sds", rolling_stiffness=1e9, rolling_friction=0.1)
+    from pypack.scene.physics import scene_collision_time
+    omega = math.sqrt(2.5 * 1e9 / MASS)
+    assert spring_factor(stiff_roll) == pytest.approx(
+        omega * scene_collision_time(stiff_roll) / math.pi, rel=1e-12)
+
+
+def test_fast_step_and_the_step_guard_follow_the_spring_factor() -> None:
+    """Scene.fast() takes t_c / (3.2 f); generate refuses a step beyond t_c / (3 f) before
+    it runs, with a one-line error that names the history springs."""
+    from pypack.scene.physics import check_step, scene_collision_time, spring_factor
+
+    s = scene(rotations=True, drag=0.0)
+    tc, f = scene_collision_time(s), spring_factor(s)
+    assert float(s.fast().dynamics.dt) == pytest.approx(tc / (3.2 * f), rel=1e-12)
+    check_step(s, tc / (3.0 * f) * 0.99)
+    with pytest.raises(pypack.UnstableStepError, match="history springs") as err:
+        check_step(s, tc / (3.0 * f) * 1.01)
+    assert "\n" not in str(err.value)
+    check_step(scene(rotations=True, drag=0.0, tangential="sliding"), tc / 3.0 * 0.99)
+
+
+def test_stiff_mindlin_pack_is_stable() -> None:
+    """E = 1e10 Pa with Mindlin friction, sds rolling and rotations (the spring factor's
+    step): a small 2D pack settles with small overlaps."""
+    s = pypack.Scene.from_dict({
+        "domain": {"dimension": 2, "length": 0.1, "height": 0.04},
+        "particles": {"radius": 0.005},
+        "material": {"young": 1e10, "tangential": "mindlin", "rolling": "sds",
+                     "rolling_stiffness": 1e4, "rolling_friction": 0.05},
+        "layers": {"thickness": 0.02},
+        "dynamics": {"dt": "auto", "settle_time": 0.2, "final_settle_time": 0.4},
+    })
+    pack = pypack.generate(s, 3, yes=True)
+    assert pack.info["settled"] and pack.info["max_overlap"] < 0.01
+    assert 0.75 < pack.phi < 0.92

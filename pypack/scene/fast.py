@@ -4,7 +4,10 @@ Measured on the paper's four examples, rotations on and off (workflows/fast,
 workflows/active_zone):
 
 - the step: with damping xi >= 0.1 and Algorithm 2, dt = t_c / 3.2 (the paper's eq. 23
-  for the smallest particles), just inside the stable t_c / 3; it must also be within
+  for the smallest particles), just inside the stable t_c / 3, and with a history law
+  that over its spring factor (``physics.spring_factor``: 1.73 for Mindlin friction with
+  rotations; at t_c / 3.2 Mindlin packs of 5.3 come out about 0.01 dense, at t_c / 5.5
+  as with the paper's step, workflows/fast/results/history_step.md); it must also be within
   the stability limit 2 m_min / c_fluid of the explicit drag term (tiny particles under
   drag), else Scene.fast() refuses the scene;
 - the stage: 0.5 s of settling per layer, not the paper's 1 s (a layer falls through
@@ -25,7 +28,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from ..errors import ParameterError
-from .physics import DRAG_STEPS_STABLE, collision_keys, drag_step, key_values, scene_collision_time
+from .physics import (
+    DRAG_STEPS_STABLE,
+    collision_keys,
+    drag_step,
+    key_values,
+    scene_collision_time,
+    spring_factor,
+)
 
 if TYPE_CHECKING:                     # the Scene method imports this module
     from .sections import SceneLike
@@ -73,7 +83,9 @@ def fast_scene(scene: SceneLike, keep: dict[str, Any] | None = None) -> SceneLik
             drag_limit = DRAG_STEPS_STABLE * drag_step(scene)
         except ParameterError as exc:
             raise ParameterError(f"{_prefix(scene, changes, step)}: {exc}") from None
-        dt = changes["dynamics.dt"] = tc / FAST_STEP_DIVISOR
+        # History springs vibrate faster than the normal contact (physics.spring_factor):
+        # the same fraction of their period.
+        dt = changes["dynamics.dt"] = tc / (FAST_STEP_DIVISOR * spring_factor(scene))
         stage = keep.get("dynamics.settle_time", FAST_SETTLE_TIME)
         if not 0.0 < dt <= stage:
             raise ParameterError(

@@ -177,9 +177,39 @@ def scene_collision_time(scene: SceneLike, vrel: float | None = None) -> float:
     return min(pair, wall)
 
 
+def spring_factor(scene: SceneLike) -> float:
+    """How many times faster than the normal Hertz vibration the scene's stiffest history
+    spring vibrates (1 without one): the time-step rules of t_c are divided by it
+    (docs/model.md §3).
+
+    - Mindlin (``material.tangential = "mindlin"``): at one overlap k_t = 8 G* a against the
+      normal tangent stiffness 2 E* a, with a tangential inertia 1 + m r^2 / I = 7/2 times
+      smaller than the normal one when the spins move (1 with rotations off):
+      sqrt(4 G*/E* x 7/2) = 1.73 for nu = 0.25.
+    - sds rolling: the rolling spring turns a sphere on a wall at sqrt(k_roll r^2 / I) =
+      sqrt(5 k_roll / (2 m_min)), against the normal pi / t_c.
+    """
+    mat = scene.material
+    factor = 1.0
+    inertia = 3.5 if scene.dynamics.rotations else 1.0
+    if mat.tangential == "mindlin" and (mat.friction > 0.0 or (mat.wall_friction or 0.0) > 0.0):
+        nu, e = mat.poisson, mat.young
+        nu_w = mat.poisson if mat.wall_poisson is None else mat.wall_poisson
+        e_w = mat.wall_young or mat.young
+        for e_j, nu_j in ((e, nu), (e_w, nu_w)):
+            g_star = 1.0 / (2.0 * (2.0 - nu) * (1.0 + nu) / e + 2.0 * (2.0 - nu_j) * (1.0 + nu_j) / e_j)
+            e_star = effective_modulus(e, nu, e_j, nu_j)
+            factor = max(factor, math.sqrt(4.0 * g_star / e_star * inertia))
+    if mat.rolling == "sds" and mat.rolling_friction > 0.0 and scene.forces.gravity > 0.0:
+        omega = math.sqrt(2.5 * mat.rolling_stiffness / smallest_mass(scene))
+        factor = max(factor, omega * scene_collision_time(scene) / math.pi)
+    return factor
+
+
 def hertz_step(scene: SceneLike, vrel: float | None = None) -> float:
-    """The Hertz step t_c / 5 of the paper's eq. 23, s."""
-    return scene_collision_time(scene, vrel) / STEPS_PER_COLLISION
+    """The Hertz step t_c / 5 of the paper's eq. 23, s, over the :func:`spring_factor`
+    of a history law."""
+    return scene_collision_time(scene, vrel) / (STEPS_PER_COLLISION * spring_factor(scene))
 
 
 def drag_step(scene: SceneLike) -> float:
@@ -236,12 +266,15 @@ def check_step(scene: SceneLike, dt: float) -> None:
     beyond the stability limit 2 m_min / c_fluid of the explicit drag term."""
     if scene.forces.gravity > 0.0:
         tc = scene_collision_time(scene)
-        limit = MAX_STEP_FRACTION[scene.dynamics.integrator]
+        factor = spring_factor(scene)
+        limit = MAX_STEP_FRACTION[scene.dynamics.integrator] / factor
+        spring = (f", over {factor:.2f} for the stiffer history springs of "
+                  "material.tangential/rolling") if factor > 1.0 else ""
         if dt > limit * tc:
             raise UnstableStepError(
                 f"dynamics.dt = {dt:.3e} s is {dt / tc:.2f} t_c, beyond the stable "
-                f"{limit:.3g} t_c of {scene.dynamics.integrator} (t_c = {tc:.3e} s, the "
-                f"paper's eq. 23); the Hertz step t_c/5 is {tc / STEPS_PER_COLLISION:.3e} s: "
+                f"{limit:.3g} t_c of {scene.dynamics.integrator}{spring} (t_c = {tc:.3e} s, "
+                f"the paper's eq. 23); the Hertz step is {hertz_step(scene):.3e} s: "
                 'use a smaller dynamics.dt or dt = "auto"')
     limit = DRAG_STEPS_STABLE * drag_step(scene)
     if dt > limit:
