@@ -18,10 +18,9 @@ fc = meson.get_compiler('fortran')
 # modules, by LTO: -fno-semantic-interposition lets GCC inline the extension's exported
 # module procedures (it would otherwise call each through the PLT, as if another library
 # could replace it), and the composed law is above GCC's -O3 budget for inlining a
-# procedure not declared inline (max-inline-insns-auto = 30). With the history
-# sub-models (Mindlin, sds) it needs 200 for the pair loop's copy of the paper's law, whose
-# sub-models are known there, to be inlined and specialised. Called, not inlined, it
-# costs the pair loop 15-30 %. Neither changes any arithmetic.
+# procedure not declared inline (max-inline-insns-auto = 30; the paper's law, paper_law,
+# and the walls' code around it need up to 200). Called, not inlined, it costs the pair
+# loop 15-30 %. Neither changes any arithmetic.
 fortran_args = fc.get_supported_arguments(['-fno-semantic-interposition',
                                            '--param=max-inline-insns-auto=200'])
 if get_option('native')
@@ -48,7 +47,8 @@ inc_np = include_directories(incdir_numpy, incdir_f2py)
 integrate_sources = []
 foreach d : ['2d', '3d']
   integrate_sources += custom_target('pypack_integrate_' + d,
-    input: ['fortran/pypack_integrate_' + d + '.f90.in', 'fortran/pypack_integrate.inc'],
+    input: ['fortran/pypack_integrate_' + d + '.f90.in', 'fortran/pypack_integrate.inc',
+            'fortran/pypack_pair_row.inc'],
     output: 'pypack_integrate_' + d + '.f90',
     command: [py, files('fortran/expand_include.py'), '@INPUT0@', '@OUTPUT@'],
   )

@@ -1,8 +1,10 @@
 !> The contact law of docs/model.md, section 2, split the way LAMMPS's GRANULAR package
 !> splits a contact model into sub-models: normal (Hertz), damping (Wellmann-Wriggers),
 !> tangential (the paper's sliding friction, or a Mindlin spring with history) and
-!> rolling (none, or a spring-dashpot-slider), one pure procedure each, and one composed
-!> law, contact_law, that the pair loop and the walls both call.
+!> rolling (none, or a spring-dashpot-slider), one pure procedure each. The law composed of
+!> them, contact_law, which the pair loop and the walls both call, is compiled with the
+!> time loop for each dimension (pypack_integrate.inc), so that even where it is not
+!> inlined its vectors have a constant length.
 !> The normal and damping sub-models come in two parts: a coefficient, computed once per
 !> pair at each neighbour-list build (or per wall contact), and the force for an overlap.
 !> Also the effective moduli (eq. 8) and the near-field force (eq. 5).
@@ -18,9 +20,9 @@ module pypack_contact
   public :: effective_modulus, effective_shear_modulus, nearfield_force
   public :: hertz_stiffness, hertz_force                ! normal
   public :: damping_coefficient, damping_force          ! damping
+  public :: normal_force                                ! normal + damping
   public :: sliding_friction, mindlin_friction, friction_moment   ! tangential
   public :: sds_rolling                                 ! rolling
-  public :: contact_law                                 ! composed
 
   !> Sliding speeds below this (m/s) have no direction: no friction force (docs/model.md, section 2).
   real(dp), parameter :: tiny_slip = 1.0e-12_dp
@@ -95,6 +97,15 @@ contains
     f = d * sqrt(sqrt(delta)) * rate
   end function damping_force
 
+  !> Normal + damping: F_n = max(0, Hertz + damping) of an overlap delta > 0 with rate
+  !> ddelta/dt (docs/model.md, section 2): the clamp keeps the damping from pulling the
+  !> particles together while they separate (no cohesion).
+  pure function normal_force(k, d, delta, rate) result(fn)
+    real(dp), intent(in) :: k, d, delta, rate
+    real(dp) :: fn
+    fn = max(0.0_dp, hertz_force(k, delta) + damping_force(d, delta, rate))
+  end function normal_force
+
   !> Tangential: sliding friction F_t = mu_d F_n tau (paper eqs. 12-14), tau the direction
   !> of the contact points' tangential sliding velocity u (eq. 14 corrected: docs/model.md,
   !> section 6; u is the velocity of j's contact point relative to i's, without its normal
@@ -144,18 +155,8 @@ contains
     real(dp), intent(in) :: nvec(nd), kt, eta_t, fcrit, u(nd), dt
     real(dp), intent(inout) :: slip(nd)
     real(dp), intent(out) :: ft(nd)
-    real(dp) :: normal_part, length, projected, fmag
-    normal_part = sum(slip * nvec)
-    if (abs(normal_part) * kt > frame_tolerance * fcrit) then
-      length = sqrt(sum(slip * slip))
-      slip = slip - normal_part * nvec
-      projected = sqrt(sum(slip * slip))
-      if (projected > 0.0_dp) then
-        slip = slip * (length / projected)
-      else
-        slip = 0.0_dp
-      end if
-    end if
+    real(dp) :: fmag
+    call turn_into_plane(nd, nvec, kt, fcrit, slip)
     slip = slip - dt * u
     ft = -kt * slip + eta_t * u
     fmag = sqrt(sum(ft * ft))
@@ -168,6 +169,28 @@ contains
       end if
     end if
   end subroutine mindlin_friction
+
+  !> A history vector h (a spring's displacement) turned into the tangent plane of the
+  !> current normal with its length kept, where its normal part, times the spring's
+  !> stiffness, exceeds frame_tolerance of the Coulomb limit fcrit (LAMMPS's rule); 0 if
+  !> it has no tangential part.
+  pure subroutine turn_into_plane(nd, nvec, stiffness, fcrit, h)
+    integer, intent(in) :: nd
+    real(dp), intent(in) :: nvec(nd), stiffness, fcrit
+    real(dp), intent(inout) :: h(nd)
+    real(dp) :: normal_part, length2, projected2
+    normal_part = sum(h * nvec)
+    if (abs(normal_part) * stiffness > frame_tolerance * fcrit) then
+      length2 = sum(h * h)
+      h = h - normal_part * nvec
+      projected2 = sum(h * h)              ! |h|^2 - (h . n)^2 up to rounding
+      if (projected2 > 0.0_dp) then
+        h = h * sqrt(length2 / projected2)
+      else
+        h = 0.0_dp
+      end if
+    end if
+  end subroutine turn_into_plane
 
   !> Rolling: the spring-dashpot-slider resistance (docs/model.md, section 2; LAMMPS's
   !> `rolling sds k_roll gamma_roll mu_roll`). vroll is the rolling velocity
@@ -182,18 +205,8 @@ contains
     real(dp), intent(in) :: nvec(nd), k_roll, gamma_roll, fcrit, vroll(nd), dt
     real(dp), intent(inout) :: roll(nd)
     real(dp), intent(out) :: fr(nd)
-    real(dp) :: normal_part, length, projected, fmag
-    normal_part = sum(roll * nvec)
-    if (abs(normal_part) * k_roll > frame_tolerance * fcrit) then
-      length = sqrt(sum(roll * roll))
-      roll = roll - normal_part * nvec
-      projected = sqrt(sum(roll * roll))
-      if (projected > 0.0_dp) then
-        roll = roll * (length / projected)
-      else
-        roll = 0.0_dp
-      end if
-    end if
+    real(dp) :: fmag
+    call turn_into_plane(nd, nvec, k_roll, fcrit, roll)
     roll = roll + dt * vroll
     fr = -k_roll * roll - gamma_roll * vroll
     fmag = sqrt(sum(fr * fr))
@@ -206,62 +219,6 @@ contains
       end if
     end if
   end subroutine sds_rolling
-
-  !> The law of one contact (docs/model.md, section 2): force fvec on i, and with
-  !> moments mvec = n x F_t (else 0), of a contact with unit normal nvec from i to j,
-  !> overlap delta > 0 (eq. 9 with its sign corrected, docs/model.md, section 6) and its
-  !> rate ddelta/dt, Hertz stiffness k (hertz_stiffness), damping coefficient d
-  !> (damping_coefficient), the contact points' tangential sliding velocity u (read only
-  !> when law%mu > 0) and, with rolling resistance, the rolling velocity vroll and r*.
-  !> The force on j is -fvec, for a wall nothing; the tangential moments are r_i mvec on
-  !> i and r_j mvec on j (eq. 15), the rolling moment mroll on i and -mroll on j.
-  !> F_n = max(0, elastic + damping): the clamp keeps the damping from pulling the
-  !> particles together while they separate (no cohesion). Sliding friction acts only
-  !> while F_n > 0; the Mindlin spring and the rolling resistance are capped at mu F_n.
-  !> slip and roll are the contact's history (mindlin_friction, sds_rolling); with the
-  !> paper's sliding friction and no rolling resistance they are not touched.
-  pure subroutine contact_law(nd, law, nvec, delta, rate, k, d, u, vroll, rstar, moments, &
-                              slip, roll, fvec, mvec, mroll)
-    integer, intent(in) :: nd
-    type(contact_model), intent(in) :: law
-    real(dp), intent(in) :: nvec(nd), delta, rate, k, d, u(nd), vroll(nd), rstar
-    logical, intent(in) :: moments
-    real(dp), intent(inout) :: slip(nd), roll(nd)
-    real(dp), intent(out) :: fvec(nd), mvec(2 * nd - 3), mroll(2 * nd - 3)
-    real(dp) :: fn, fdamp, ft(3), fr(3)   ! ft(1:nd); a fixed size: no temporary on the heap
-    logical :: sliding
-
-    fdamp = damping_force(d, delta, rate)
-    fn = max(0.0_dp, hertz_force(k, delta) + fdamp)
-    fvec = -fn * nvec
-    mvec = 0.0_dp
-    mroll = 0.0_dp
-    if (law%mu > 0.0_dp) then
-      if (law%tangential == tangential_sliding) then
-        if (fn > 0.0_dp) then
-          call sliding_friction(nd, law%mu, fn, u, ft, sliding)
-          if (sliding) then
-            fvec = fvec + ft(1:nd)
-            if (moments) call friction_moment(nd, nvec, ft, mvec)
-          end if
-        end if
-      else
-        ! k_t = 8 G* a, a = sqrt(delta r*) (Hertz), = kt_ratio k sqrt(delta); the
-        ! tangential damping is x_gamma,t times the normal one, d delta^(1/4).
-        call mindlin_friction(nd, nvec, law%kt_ratio * k * sqrt(delta), &
-                              law%damping_t * d * sqrt(sqrt(delta)), law%mu * fn, u, &
-                              law%dt, slip, ft)
-        fvec = fvec + ft(1:nd)
-        if (moments) call friction_moment(nd, nvec, ft, mvec)
-      end if
-    end if
-    if (law%rolling == rolling_sds .and. law%mu_roll > 0.0_dp) then
-      call sds_rolling(nd, nvec, law%k_roll, law%gamma_roll, law%mu_roll * fn, vroll, &
-                       law%dt, roll, fr)
-      call friction_moment(nd, nvec, fr, mroll)
-      mroll = -rstar * mroll
-    end if
-  end subroutine contact_law
 
   !> Near-field force magnitude along n_ij (towards j), paper eq. 5:
   !> alpha1 d^-beta1 - alpha2 d^-beta2 (alpha1 attracts, alpha2 repels).

@@ -561,11 +561,19 @@
     f(nd, b%lo:b%hi) = f(nd, b%lo:b%hi) - mass(b%lo:b%hi) * p%gravity   ! jamming force, -z / -y
     if (p%rotations) tq(:, b%lo:b%hi) = 0.0_dp
     overlap = 0.0_dp
-    do i = b%lo, b%hi
-      call pair_row(p, i, n, nm, x, v, w, r, inv_r, nl%start, nl%items, pairs%alike, &
-                    pairs%k_alike, pairs%d_alike, pairs%k, pairs%d, pairs%slip, pairs%roll, &
-                    f, tq, b%last, b%spill_f, b%spill_tq, overlap)
-    end do
+    if (p%history) then
+      do i = b%lo, b%hi
+        call history_row(p, i, n, nm, x, v, w, r, inv_r, nl%start, nl%items, pairs%alike, &
+                         pairs%k_alike, pairs%d_alike, pairs%k, pairs%d, pairs%slip, &
+                         pairs%roll, f, tq, b%last, b%spill_f, b%spill_tq, overlap)
+      end do
+    else
+      do i = b%lo, b%hi
+        call pair_row(p, i, n, nm, x, v, w, r, inv_r, nl%start, nl%items, pairs%alike, &
+                      pairs%k_alike, pairs%d_alike, pairs%k, pairs%d, pairs%slip, pairs%roll, &
+                      f, tq, b%last, b%spill_f, b%spill_tq, overlap)
+      end do
+    end if
     call wall_contacts(p, n, b%walls, x, v, w, r, mass, inv_r, wall_slip, wall_roll, f, tq, &
                        overlap)
     b%overlap = overlap
@@ -719,8 +727,6 @@
     real(dp), intent(inout) :: f(:, :), tq(:, :), step_overlap
     integer :: i, k, axis
     real(dp) :: normal(nd), rho
-    type(contact_model) :: paper_law    ! the paper's sliding friction, no rolling resistance
-    paper_law = contact_model(mu=p%wall_friction)
     do k = 1, size(walls)             ! the moving particles near a wall, in index order
       i = walls(k)
       if (x(nd, i) < r(i)) then
@@ -778,7 +784,7 @@
       integer, intent(in) :: kind
       real(dp), intent(in) :: wall_normal(nd), delta
       real(dp) :: fvec(nd), mvec(ns), mroll(ns), dv(nd), u(nd), vroll(nd), rate, slip(nd), &
-                  roll(nd), k, d
+                  roll(nd), k, d, fn
       step_overlap = max(step_overlap, delta * inv_r(i))
       dv = -v(:, i)                                             ! wall velocity minus v_i
       rate = -dot_product(dv, wall_normal)                      ! d(delta)/dt
@@ -801,19 +807,84 @@
       d = damping_coefficient(p%estar_wall, r(i), mass(i), p%damping)
       if (p%history) then
         slip = wall_slip(:, kind, i)
-        call contact_law(nd, p%wall_law, wall_normal, delta, rate, k, d, u, vroll, r(i), &
+        call contact_law(p%wall_law, wall_normal, delta, rate, k, d, u, vroll, r(i), &
                          p%rotations, slip, roll, fvec, mvec, mroll)
         wall_slip(:, kind, i) = slip
         if (p%use_rolling) wall_roll(:, kind, i) = roll
-      else                                    ! the paper's law: its sub-models known here
-        call contact_law(nd, paper_law, wall_normal, delta, rate, k, d, u, vroll, r(i), &
-                         p%rotations, slip, roll, fvec, mvec, mroll)
+      else
+        call paper_law(wall_normal, delta, rate, k, d, p%wall_friction, u, p%rotations, fvec, &
+                       mvec, fn)
       end if
       f(:, i) = f(:, i) + fvec
       if (p%rotations) tq(:, i) = tq(:, i) + r(i) * mvec
       if (p%use_rolling) tq(:, i) = tq(:, i) + mroll
     end subroutine wall_contact
   end subroutine wall_contacts
+
+  !> The paper's law of one contact (docs/model.md, section 2), composed of
+  !> pypack_contact's sub-models: normal_force (Hertz with damping, clamped) and the
+  !> sliding friction with its moment. Force fvec on i and, with moments, mvec = n x F_t
+  !> (else 0), of a contact with unit normal nvec from i to j, overlap delta > 0 (eq. 9
+  !> with its sign corrected, docs/model.md, section 6) and rate ddelta/dt, Hertz stiffness
+  !> k (hertz_stiffness), damping coefficient d (damping_coefficient), friction
+  !> coefficient mu and the contact points' tangential sliding velocity u (read only when
+  !> mu > 0); fn is F_n. The force on j is -fvec, for a wall nothing; the moments are
+  !> r_i mvec on i and r_j mvec on j (eq. 15). No friction while F_n = 0.
+  pure subroutine paper_law(nvec, delta, rate, k, d, mu, u, moments, fvec, mvec, fn)
+    real(dp), intent(in) :: nvec(nd), delta, rate, k, d, mu, u(nd)
+    logical, intent(in) :: moments
+    real(dp), intent(out) :: fvec(nd), mvec(ns), fn
+    real(dp) :: ft(nd)
+    logical :: sliding
+    fn = normal_force(k, d, delta, rate)
+    fvec = -fn * nvec
+    mvec = 0.0_dp
+    if (mu > 0.0_dp .and. fn > 0.0_dp) then
+      call sliding_friction(nd, mu, fn, u, ft, sliding)
+      if (sliding) then
+        fvec = fvec + ft
+        if (moments) call friction_moment(nd, nvec, ft, mvec)
+      end if
+    end if
+  end subroutine paper_law
+
+  !> The law of one contact with the scene's tangential and rolling sub-models (law,
+  !> docs/model.md, section 2): paper_law's arguments, and with the Mindlin spring and
+  !> the rolling resistance the contact's history slip and roll (mindlin_friction,
+  !> sds_rolling), the rolling velocity vroll and r*; mroll is the rolling moment on i
+  !> (-mroll on j). The Mindlin spring and the rolling resistance are capped at mu F_n.
+  pure subroutine contact_law(law, nvec, delta, rate, k, d, u, vroll, rstar, moments, slip, &
+                              roll, fvec, mvec, mroll)
+    type(contact_model), intent(in) :: law
+    real(dp), intent(in) :: nvec(nd), delta, rate, k, d, u(nd), vroll(nd), rstar
+    logical, intent(in) :: moments
+    real(dp), intent(inout) :: slip(nd), roll(nd)
+    real(dp), intent(out) :: fvec(nd), mvec(ns), mroll(ns)
+    real(dp) :: fn, ft(nd), fr(nd)
+    if (law%tangential == tangential_sliding) then
+      call paper_law(nvec, delta, rate, k, d, law%mu, u, moments, fvec, mvec, fn)
+    else
+      fn = normal_force(k, d, delta, rate)
+      fvec = -fn * nvec
+      mvec = 0.0_dp
+      if (law%mu > 0.0_dp) then
+        ! k_t = 8 G* a, a = sqrt(delta r*) (Hertz), = kt_ratio k sqrt(delta); the
+        ! tangential damping is x_gamma,t times the normal one, d delta^(1/4).
+        call mindlin_friction(nd, nvec, law%kt_ratio * k * sqrt(delta), &
+                              law%damping_t * d * sqrt(sqrt(delta)), law%mu * fn, u, &
+                              law%dt, slip, ft)
+        fvec = fvec + ft
+        if (moments) call friction_moment(nd, nvec, ft, mvec)
+      end if
+    end if
+    mroll = 0.0_dp
+    if (law%rolling == rolling_sds .and. law%mu_roll > 0.0_dp) then
+      call sds_rolling(nd, nvec, law%k_roll, law%gamma_roll, law%mu_roll * fn, vroll, &
+                       law%dt, roll, fr)
+      call friction_moment(nd, nvec, fr, mroll)
+      mroll = -rstar * mroll
+    end if
+  end subroutine contact_law
 
   !> Law coefficients of every listed pair, computed once per list build: Hertz stiffness
   !> k = (4/3) E* sqrt(r*) (paper eq. 7, corrected: docs/model.md, section 6) and
@@ -882,172 +953,18 @@
   !> A listed pair that does not touch drops its history (p%history only).
   subroutine pair_row(p, i, n, nm, x, v, w, r, inv_r, start, items, alike, k_alike, d_alike, &
                       pair_k, pair_d, slip, roll, f, tq, last, spill_f, spill_tq, step_overlap)
-    type(settle_params), intent(in) :: p
-    integer, intent(in) :: i, n, nm, last
-    real(dp), intent(in) :: x(nd, n), v(nd, n), w(ns, *), r(n), inv_r(n)
-    integer, intent(in) :: start(n + 1), items(*)
-    logical, intent(in) :: alike                  ! one radius: k_alike, d_alike for all pairs
-    real(dp), intent(in) :: k_alike, d_alike, pair_k(*), pair_d(*)
-    real(dp), intent(inout) :: slip(nd, *), roll(nd, *)
-    real(dp), intent(inout) :: f(nd, n), tq(ns, *), spill_f(nd, last + 1:*), &
-                               spill_tq(ns, last + 1:*), step_overlap
-    integer, parameter :: chunk = 64
-    integer :: j, k, c, nc, k0, kend, ck(chunk)
-    real(dp) :: cd2(chunk)
-    real(dp) :: xi(nd), vi(nd), wi(ns), dx(nd), fi(nd), ti(ns), d2, d, rs, ri, fnear, rc2, &
-                overlap, half_period(nd), vroll(nd), mroll(ns), sk(nd), rk(nd), rstar
-    type(contact_model) :: paper_law    ! the paper's sliding friction, no rolling resistance
-
-    half_period = minimum_image_bounds(p)
-    paper_law = contact_model(mu=p%friction)
-    sk = 0.0_dp
-    rk = 0.0_dp
-    vroll = 0.0_dp
-    rstar = 0.0_dp
-    ri = r(i)
-    xi = x(:, i)
-    vi = v(:, i)
-    fi = 0.0_dp
-    ti = 0.0_dp
-    wi = 0.0_dp
-    if (p%rotations) wi = ri * w(:, i)
-    rc2 = p%cutoff**2
-    overlap = step_overlap
-    kend = start(i + 1) - 1
-    do k0 = start(i), kend, chunk
-      nc = 0
-      do k = k0, min(kend, k0 + chunk - 1)
-        j = items(k)
-        dx = x(:, j) - xi
-        if (p%periodic) dx = dx - merge(p%period(1:nd), &
-          merge(-p%period(1:nd), 0.0_dp, dx < -half_period), dx > half_period)
-        d2 = sum(dx * dx)
-        rs = ri + r(j)
-        ck(nc + 1) = k
-        cd2(nc + 1) = d2
-        nc = nc + merge(1, 0, d2 < rs * rs)
-      end do
-      ! Two copies of the loop: the paper's law (no history, its sub-models known here)
-      ! and the scene's history law, so that the sliding path carries no history work.
-      if (p%history) then
-        call drop_open(k0, min(kend, k0 + chunk - 1))
-        do c = 1, nc
-          call touching_pair(ck(c), cd2(c), p%pair_law, .true.)
-        end do
-      else
-        do c = 1, nc
-          call touching_pair(ck(c), cd2(c), paper_law, .false.)
-        end do
-      end if
-    end do
-    if (p%use_nearfield) then
-      do k = start(i), kend
-        j = items(k)
-        dx = x(:, j) - xi
-        if (p%periodic) dx = dx - merge(p%period(1:nd), &
-          merge(-p%period(1:nd), 0.0_dp, dx < -half_period), dx > half_period)
-        d2 = sum(dx * dx)
-        if (d2 < rc2) then
-          d = sqrt(d2)
-          fnear = nearfield_force(d, p%alpha1, p%beta1, p%alpha2, p%beta2) / d
-          fi = fi + fnear * dx
-          if (j <= last) then
-            f(:, j) = f(:, j) - fnear * dx
-          else if (j <= nm) then
-            spill_f(:, j) = spill_f(:, j) - fnear * dx
-          end if
-        end if
-      end do
-    end if
-    step_overlap = overlap
-    f(:, i) = f(:, i) + fi
-    if (p%rotations) tq(:, i) = tq(:, i) + ti
-
-  contains
-
-    !> The contact law of the touching pair in slot k (squared distance d2) with the
-    !> sub-models of law; keeps: law holds a history (its slot in slip and roll).
-    subroutine touching_pair(k, d2, law, keeps)
-      integer, intent(in) :: k
-      real(dp), intent(in) :: d2
-      type(contact_model), intent(in) :: law
-      logical, intent(in) :: keeps
-      integer :: j
-      real(dp) :: dx(nd), nvec(nd), dv(nd), u(nd), fvec(nd), mvec(ns), d, rj, rs, delta, &
-                  rate, kc, dc
-      j = items(k)
-      dx = x(:, j) - xi
-      if (p%periodic) dx = dx - merge(p%period(1:nd), &
-        merge(-p%period(1:nd), 0.0_dp, dx < -half_period), dx > half_period)
-      rj = r(j)
-      rs = ri + rj
-      d = sqrt(d2)
-      nvec = dx * (1.0_dp / d)
-      delta = rs - d                                          ! delta > 0 in contact (eq. 9, sign corrected)
-      overlap = max(overlap, delta * max(inv_r(i), inv_r(j)))
-      dv = v(:, j) - vi
-      rate = -sum(dv * nvec)                                  ! d(delta)/dt
-      u = 0.0_dp
-      if (p%use_friction) then
-        ! Tangential contact-point sliding velocity (eq. 14 corrected, docs/model.md, section 6):
-        ! (v_j - r_j w_j x n) - (v_i + r_i w_i x n), minus its normal part -rate n;
-        ! the spin terms are normal to n already.
-        u = dv + rate * nvec
-        if (p%rotations) u = u - spin_cross(rj * w(:, j) + wi, nvec)
-      end if
-      if (alike) then
-        kc = k_alike
-        dc = d_alike
-      else
-        kc = pair_k(k)
-        dc = pair_d(k)
-      end if
-      if (keeps) then
-        sk = slip(:, k)
-        if (law%rolling == rolling_sds) then
-          rk = roll(:, k)
-          rstar = ri * rj / rs
-          vroll = -rstar * spin_cross(w(:, i) - w(:, j), nvec)   ! r* (w_i - w_j) x (-n)
-        end if
-      end if
-      call contact_law(nd, law, nvec, delta, rate, kc, dc, u, vroll, rstar, p%rotations, &
-                       sk, rk, fvec, mvec, mroll)
-      if (keeps) then
-        slip(:, k) = sk
-        if (law%rolling == rolling_sds) roll(:, k) = rk
-      end if
-      fi = fi + fvec
-      if (p%rotations .and. p%use_friction) ti = ti + ri * mvec  ! m = r^C x F_t on i and j
-      if (law%rolling == rolling_sds) ti = ti + mroll              ! rolling: mroll on i, -mroll on j
-      if (j <= last) then
-        f(:, j) = f(:, j) - fvec
-        if (p%rotations .and. p%use_friction) tq(:, j) = tq(:, j) + rj * mvec
-        if (law%rolling == rolling_sds) tq(:, j) = tq(:, j) - mroll
-      else if (j <= nm) then            ! a held partner's reaction is never used
-        spill_f(:, j) = spill_f(:, j) - fvec
-        if (p%rotations .and. p%use_friction) spill_tq(:, j) = spill_tq(:, j) + rj * mvec
-        if (law%rolling == rolling_sds) spill_tq(:, j) = spill_tq(:, j) - mroll
-      end if
-    end subroutine touching_pair
-
-    !> No history for the listed pairs of slots first..last that the gather pass did not
-    !> find touching (ck(1:nc), in increasing order).
-    subroutine drop_open(first, last)
-      integer, intent(in) :: first, last
-      integer :: m, c
-      c = 1
-      do m = first, last
-        if (c <= nc) then
-          if (ck(c) == m) then
-            c = c + 1
-            cycle
-          end if
-        end if
-        slip(:, m) = 0.0_dp
-        if (p%use_rolling) roll(:, m) = 0.0_dp
-      end do
-    end subroutine drop_open
+    logical, parameter :: with_history = .false.
+    include 'pypack_pair_row.inc'
   end subroutine pair_row
+
+  !> pair_row under a history law (p%history): the touching pairs through contact_law with
+  !> their slots of slip and roll.
+  subroutine history_row(p, i, n, nm, x, v, w, r, inv_r, start, items, alike, k_alike, &
+                         d_alike, pair_k, pair_d, slip, roll, f, tq, last, spill_f, spill_tq, &
+                         step_overlap)
+    logical, parameter :: with_history = .true.
+    include 'pypack_pair_row.inc'
+  end subroutine history_row
 
   !> One theta = 0 step (docs/model.md, section 3) of the particles first..last (moving
   !> ones). Algorithm 2 advances x with v(t+dt); forward Euler with v(t). drift is the

@@ -340,7 +340,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stop", choices=("surface", "max"), help="override layers.stop")
     p.add_argument("--fast", action="store_true",
                    help="Scene.fast(): 0.5 s settling per layer, skin 0.4 r_max, "
-                        "dt = t_c/3.2 (docs/performance.md, \"Scene.fast() re-derived\")")
+                        "dt = t_c/3.2 (over the spring factor of a history law; "
+                        "docs/performance.md, \"Scene.fast() re-derived\")")
     p.add_argument("--threads", type=_threads, default=1,
                    help='OpenMP threads, >= 1, or "auto": the cores free now (default 1)')
     p.add_argument("--yes", action="store_true",

@@ -322,3 +322,11 @@ def test_stiff_mindlin_pack_is_stable() -> None:
     pack = pypack.generate(s, 3, yes=True)
     assert pack.info["settled"] and pack.info["max_overlap"] < 0.01
     assert 0.75 < pack.phi < 0.92
+
+
+def test_a_history_law_is_not_the_papers_example() -> None:
+    """Reports compare a cell with the paper's tables only where its law is the paper's."""
+    from pypack.scene.paper import example_scene, match_example
+
+    assert match_example(example_scene("5.3")) == "5.3"
+    assert match_example(pypack.Scene.from_toml("workflows/laws/example_5_3_mindlin.toml")) is None

@@ -97,7 +97,8 @@ def _table() -> dict[tuple[str, bool], np.ndarray]:
 def _paper_data(scene: Scene) -> dict[str, Any]:
     """The values of the scene that the paper fixes for an example.
 
-    Domain, radius law, layer thickness and density, material, gravity, drag, whether a
+    Domain, radius law, layer thickness and density, material (the paper's sliding
+    friction and no rolling resistance among it), gravity, drag, whether a
     near-field force acts, and the time step; not the stop rule, the settling time or
     the rotation switch (which the studies vary), nor the RSA placement rule, nor
     numerical settings the paper does not give (neighbour skin, wall material, ...).
@@ -110,6 +111,7 @@ def _paper_data(scene: Scene) -> dict[str, Any]:
         "layers.thickness": lay.thickness, "layers.density": lay.density,
         "material.young": m.young, "material.poisson": m.poisson,
         "material.damping": m.damping, "material.friction": m.friction,
+        "material.tangential": m.tangential, "material.rolling": m.rolling,
         "forces.gravity": f.gravity, "forces.drag": f.drag,
         "forces.nearfield": f.nearfield.active, "dynamics.dt": scene.dynamics.dt,
     }

@@ -5,9 +5,10 @@
 !> nu = 0.25, r_i = r_j = 0.01 m.
 program test_history
   use pypack_kinds, only: dp
-  use pypack_contact, only: contact_model, mindlin_friction, sds_rolling, contact_law, &
+  use pypack_contact, only: contact_model, mindlin_friction, sds_rolling, &
                             effective_modulus, effective_shear_modulus, hertz_stiffness, &
                             tangential_mindlin, rolling_sds
+  use pypack_integrate_3d, only: contact_law
   use forces_helper, only: expect, failures
   implicit none (type, external)
   real(dp), parameter :: dt = 1.0e-6_dp, kt = 5.0e4_dp, eta = 2.0_dp
@@ -80,7 +81,7 @@ program test_history
   law%mu_roll = 0.1_dp
   slip = 0.0_dp
   roll = 0.0_dp
-  call contact_law(3, law, nz, delta, 0.0_dp, k, 0.0_dp, [-0.01_dp, 0.0_dp, 0.0_dp], &
+  call contact_law(law, nz, delta, 0.0_dp, k, 0.0_dp, [-0.01_dp, 0.0_dp, 0.0_dp], &
                    [0.0_dp, 0.02_dp, 0.0_dp], rstar, .true., slip, roll, fvec, mvec, mroll)
   call expect('law: normal Hertz force on i', fvec(3), -k * delta**1.5_dp, 1.0e-14_dp)
   call expect('law: tangential 8 G* a (-u dt)', fvec(1), -8.0_dp * gstar * a * 1.0e-8_dp, 1.0e-12_dp)
