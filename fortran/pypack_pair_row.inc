@@ -19,10 +19,12 @@
                 fn, half_period(nd), vroll(nd), mroll(ns), sk(nd), rk(nd), rstar
 
     half_period = minimum_image_bounds(p)
-    sk = 0.0_dp
-    rk = 0.0_dp
-    vroll = 0.0_dp
-    rstar = 0.0_dp
+    if (with_history) then
+      sk = 0.0_dp
+      rk = 0.0_dp
+      vroll = 0.0_dp
+      rstar = 0.0_dp
+    end if
     ri = r(i)
     xi = x(:, i)
     vi = v(:, i)

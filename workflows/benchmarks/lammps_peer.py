@@ -156,6 +156,9 @@ def with_history(bed: Bed, laws: dict[str, dict[str, str]], tangential: str,
                 law[key] = law[key].replace(
                     " limit_damping", f" rolling sds {rolling[0]:g} {rolling[1]:g} "
                     f"{rolling[2]:g} limit_damping")
+        if tangential == "mindlin":
+            law["about"] = re.sub(r"x_gamma,t = \S+", f"x_gamma,t = {mat.tangential_damping:g}",
+                                  law["about"])
         law["about"] += f"; tangential {tangential}" + (
             f", rolling sds {rolling}" if rolling else "")
         out[name] = law
