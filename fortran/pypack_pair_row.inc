@@ -1,7 +1,7 @@
 ! Body of pair_row and history_row (pypack_integrate.inc), which include it after
 ! declaring the constant with_history: the paper's law, written out so that it is inlined,
 ! or the scene's history law. Two procedures from one text, so that neither carries the
-! other's work (the paper's law runs as fast as before the history laws existed).
+! other's work (docs/performance.md, "Contact laws with history", measures both).
     type(settle_params), intent(in) :: p
     integer, intent(in) :: i, n, nm, last
     real(dp), intent(in) :: x(nd, n), v(nd, n), w(ns, *), r(n), inv_r(n)

@@ -330,3 +330,15 @@ def test_a_history_law_is_not_the_papers_example() -> None:
 
     assert match_example(example_scene("5.3")) == "5.3"
     assert match_example(pypack.Scene.from_toml("workflows/laws/example_5_3_mindlin.toml")) is None
+
+
+def test_fast_settings_hold_the_deep_bed_under_mindlin_friction_only() -> None:
+    """Scene.fast() adds an active zone of 8 largest diameters under Mindlin friction (its
+    beds stick), none under the paper's sliding friction, and keeps a zone the scene sets."""
+    from pypack.scene.paper import example_scene
+
+    mindlin = example_scene("5.3").replace(**{"material.tangential": "mindlin"})
+    assert mindlin.fast().dynamics.active_depth == 8.0
+    assert example_scene("5.3").fast().dynamics.active_depth == "off"
+    own = mindlin.replace(**{"dynamics.active_depth": 3.0})
+    assert own.fast().dynamics.active_depth == 3.0

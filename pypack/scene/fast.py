@@ -18,9 +18,13 @@ workflows/active_zone):
 - the Verlet skin: 0.4 r_max instead of 0.2 (a falling layer rebuilds the neighbour
   list every ~20 steps at 0.2; the list holds every contact at any skin, so this changes
   the cost, not the physics);
-- no active zone and no early stage end: a zone of 4 largest diameters lowers phi by
-  0.01-0.02 (the bed creeps down to the floor at every stage), and a kinetic-energy
-  bound that leaves less than 0.01 d of motion ends no stage before its last 10 %.
+- no early stage end, and no active zone under the paper's sliding friction: a zone of 4
+  largest diameters lowers phi by 0.01-0.02 (the bed creeps down to the floor at every
+  stage), and a kinetic-energy bound that leaves less than 0.01 d of motion ends no
+  stage before its last 10 %; under Mindlin friction, whose beds stick, an active zone of
+  8 largest diameters (FAST_HISTORY_ZONE), which saved 18 % of the work on example 5.3
+  and 3 % on 5.4 with phi within the packs' scatter (docs/validation.md, "Static
+  beds").
 """
 
 from __future__ import annotations
@@ -49,6 +53,9 @@ FAST_SKIN = 0.4
 #: dt = t_c / this, with damping >= FAST_MIN_DAMPING and Algorithm 2.
 FAST_STEP_DIVISOR = 3.2
 FAST_MIN_DAMPING = 0.1
+#: Active zone of the fast settings under Mindlin friction, in largest diameters: a bed
+#: that sticks stands still below it (workflows/active_zone/results/static_beds_mindlin.md).
+FAST_HISTORY_ZONE = 8.0
 
 
 def fast_scene(scene: SceneLike, keep: dict[str, Any] | None = None) -> SceneLike:
@@ -74,6 +81,8 @@ def fast_scene(scene: SceneLike, keep: dict[str, Any] | None = None) -> SceneLik
     changes: dict[str, Any] = {"dynamics.settle_time": FAST_SETTLE_TIME,
                                "dynamics.final_settle_time": FAST_FINAL_SETTLE_TIME,
                                "dynamics.skin": FAST_SKIN}
+    if scene.material.tangential == "mindlin" and scene.dynamics.active_depth == "off":
+        changes["dynamics.active_depth"] = FAST_HISTORY_ZONE
     changes = {k: v for k, v in changes.items() if k not in keep}
     step = (scene.material.damping >= FAST_MIN_DAMPING
             and scene.dynamics.integrator == "algorithm2" and "dynamics.dt" not in keep)

@@ -17,7 +17,7 @@ when its mean phi is within the packs' standard deviation of the reference's.
 Usage::
 
     python workflows/active_zone/static_beds.py [--examples 5.3 5.4] [--seeds 1 2 3]
-        [--laws sliding mindlin] [--out workflows/active_zone/results/static_beds.md]
+        [--laws sliding mindlin] [--zones 4] [--out workflows/active_zone/results/static_beds.md]
 """
 
 from __future__ import annotations
@@ -36,13 +36,21 @@ from pypack.scene.paper import example_scene
 
 HERE = Path(__file__).resolve().parent
 
-#: The variants: name -> dynamics keys added to the fast scene.
-VARIANTS: dict[str, dict[str, Any]] = {
-    "reference": {},
-    "zone 4": {"dynamics.active_depth": 4.0},
-    "end 1e-3": {"dynamics.settled_energy": 1e-3},
-    "zone 4 + end 1e-3": {"dynamics.active_depth": 4.0, "dynamics.settled_energy": 1e-3},
-}
+#: The stage end tried, a fraction of N m g d.
+END = 1e-3
+
+
+def variants(zones: list[float]) -> dict[str, dict[str, Any]]:
+    """name -> dynamics keys set on the fast scene (no zone unless named: Scene.fast()
+    itself takes one under Mindlin friction)."""
+    off = {"dynamics.active_depth": "off"}
+    out: dict[str, dict[str, Any]] = {"reference": off,
+                                      f"end {END:g}": off | {"dynamics.settled_energy": END}}
+    for depth in zones:
+        out[f"zone {depth:g}"] = {"dynamics.active_depth": depth}
+        out[f"zone {depth:g} + end {END:g}"] = {"dynamics.active_depth": depth,
+                                                "dynamics.settled_energy": END}
+    return out
 
 
 def one_pack(scene: pypack.Scene, seed: int) -> dict[str, float]:
@@ -60,6 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", nargs="+", type=int, default=[1, 2, 3])
     parser.add_argument("--laws", nargs="+", default=["sliding", "mindlin"],
                         choices=("sliding", "mindlin"))
+    parser.add_argument("--zones", nargs="+", type=float, default=[4.0],
+                        help="active-zone depths to try, largest diameters (default 4)")
     parser.add_argument("--out", type=Path, default=HERE / "results" / "static_beds.md")
     args = parser.parse_args(argv)
     machine = format_machine()
@@ -76,8 +86,8 @@ def main(argv: list[str] | None = None) -> int:
         for law in args.laws:
             base = example_scene(example).replace(**{"material.tangential": law}).fast()
             ref: dict[str, float] = {}
-            for name, changes in VARIANTS.items():
-                scene = base.replace(**changes) if changes else base
+            for name, changes in variants(args.zones).items():
+                scene = base.replace(**changes)
                 runs = [one_pack(scene, seed) for seed in args.seeds]
                 phi = [r["phi"] for r in runs]
                 mean, sd = statistics.fmean(phi), statistics.stdev(phi) if len(phi) > 1 \
