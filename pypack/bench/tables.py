@@ -12,7 +12,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["command_line", "csv_value", "markdown_table", "significant", "write_csv"]
+__all__ = ["command_line", "csv_value", "markdown_table", "significant", "write_csv",
+           "write_report"]
 
 
 def csv_value(value: Any, digits: int | None = 6) -> Any:
@@ -88,3 +89,14 @@ def command_line(script: str | os.PathLike[str], argv: Sequence[str] | None = No
             break
     args = list(sys.argv[1:] if argv is None else argv)
     return f"python {shown}" + (" " + shlex.join(args) if args else "")
+
+
+def write_report(path: str | os.PathLike[str], lines: Sequence[str]) -> str:
+    """Write the markdown ``lines`` (one per line) to ``path``, creating its folder, print
+    them, and return the text."""
+    text = "\n".join(lines) + "\n"
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(text)
+    return text

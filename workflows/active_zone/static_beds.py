@@ -32,6 +32,7 @@ from typing import Any
 
 import pypack
 from pypack.bench.machine import format_machine, revision
+from pypack.bench.tables import write_report
 from pypack.scene.paper import example_scene
 
 HERE = Path(__file__).resolve().parent
@@ -105,10 +106,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"{work / ref['work']:.2f}, {wall:.1f} s", file=sys.stderr, flush=True)
     lines.append(f"\nWhole run {time.perf_counter() - t_all:.0f} s. 'within sd': |Δphi| <= "
                  "the larger standard deviation of the two variants' packs.")
-    text = "\n".join(lines) + "\n"
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    print(text)
+    write_report(args.out, lines)
     return 0
 
 

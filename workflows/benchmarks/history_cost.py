@@ -29,6 +29,7 @@ from pathlib import Path
 import pypack
 from pypack.bench.beds import Bed, build_bed
 from pypack.bench.machine import format_machine, revision
+from pypack.bench.tables import write_report
 
 HERE = Path(__file__).resolve().parent
 
@@ -105,10 +106,7 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"- {dim}D, {'mindlin + sds' if rolling else 'mindlin'}: "
                          + ", ".join(f"{v} B {k}" for k, v in mem.items()))
     lines.append(f"\nWhole run {time.perf_counter() - t0:.0f} s.")
-    text = "\n".join(lines) + "\n"
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    print(text)
+    write_report(args.out, lines)
     return 0
 
 

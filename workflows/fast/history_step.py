@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pypack
 from pypack.bench.machine import format_machine, revision
+from pypack.bench.tables import write_report
 from pypack.scene.paper import example_scene
 from pypack.scene.physics import scene_collision_time
 
@@ -61,10 +62,7 @@ def main(argv: list[str] | None = None) -> int:
                      + ", ".join(str(k) for k in layers)
                      + f" | {statistics.fmean(walls):.1f} |")
         print(lines[-1], flush=True)
-    text = "\n".join(lines) + "\n"
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    print(text)
+    write_report(args.out, lines)
     return 0
 
 
