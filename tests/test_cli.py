@@ -296,9 +296,10 @@ def test_study_prints_the_estimate_and_report_and_export_run(files: Path) -> Non
 
 
 def _long_scene(folder: Path) -> Path:
-    """A small scene with hours of settling per layer (estimated far above an hour)."""
+    """A small scene with a day of settling per layer: estimated far above an hour even
+    at the fastest speed a machine may have measured (5 h at 2e7 particle-steps/s)."""
     path = folder / "long.toml"
-    path.write_text(SCENE.replace("settle_time = 0.5", "settle_time = 20000.0"))
+    path.write_text(SCENE.replace("settle_time = 0.5", "settle_time = 100000.0"))
     return path
 
 
