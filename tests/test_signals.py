@@ -220,7 +220,8 @@ def test_fifty_timed_interrupts_of_the_combine(finished_study):
 def test_a_signal_during_start_up_prints_one_line(tmp_path, sig):
     """Ctrl-C or SIGTERM while the command starts and plans (importing, reading the
     study): one line, exit 128 + the signal, no traceback."""
-    study = write_study(tmp_path, packs=1, height=0.03, settle=0.05)
+    # a pack that outlasts the latest signal (1.2 s), so that no finished pack speaks first
+    study = write_study(tmp_path, packs=1, height=0.03, settle=2.0)
     rng = random.Random(int(sig))
     for delay in [rng.uniform(0.15, 1.2)]:
         proc = subprocess.Popen(cli("study", str(study), "-o", str(tmp_path / "s.nc")),
