@@ -74,6 +74,14 @@ def _wrote(args: argparse.Namespace, path: Any, what: str = "") -> None:
 
 
 def _cmd_pack(args: argparse.Namespace) -> int:
+    if args.engine == "lammps":    # under mpiexec: rank 0 runs the command, the rest settle
+        from .peer.stages import on_ranks
+
+        return on_ranks(lambda: _pack(args))
+    return _pack(args)
+
+
+def _pack(args: argparse.Namespace) -> int:
     from .files import durable
     from .files.durable import OutputError, check_output, same_file
     from .files.schema import pack_size_bound
@@ -122,14 +130,17 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
         args.threads = resolve_threads("auto")
         _say(args, f"threads: auto -> {args.threads} (the cores free now)")
     est = estimate(scene, args.threads)
-    if needs_speed([est]):            # measured once per build, then stored
+    if args.engine == "lammps":      # LAMMPS's speed is not this build's: no estimate
+        _say(args, f"about {est.n_particles} particles, {est.n_layers} layers; settled by LAMMPS")
+    elif needs_speed([est]):            # measured once per build, then stored
         est = estimate(scene, args.threads,
                        speed=measured_speed(scene.domain.dimension, args.threads))
     _say(args, str(est))
     _say(args, detail=True, text=f"  from {est.speed / 1e6:.2f} M particle-steps/s ("
             f"{'measured' if est.speed_measured else 'nominal'}), dt = {est.dt:.3g} s")
-    check_cost(est, yes=args.yes)
-    pack = generate(scene, seed=args.seed, threads=args.threads, cost=est,
+    if args.engine == "fortran":
+        check_cost(est, yes=args.yes)
+    pack = generate(scene, seed=args.seed, threads=args.threads, cost=est, engine=args.engine,
                     progress=not (args.quiet or args.verbose),   # verbose: a line per stage
                     on_stage=(lambda st: print(st.summary(), flush=True)) if args.verbose
                     else None)
@@ -346,6 +357,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='OpenMP threads, >= 1, or "auto": the cores free now (default 1)')
     p.add_argument("--yes", action="store_true",
                    help="run even if the estimate is above an hour")
+    p.add_argument("--engine", choices=("fortran", "lammps"), default="fortran",
+                   help="what settles the stages: the compiled core (default) or LAMMPS "
+                        "(pypack[lammps]; mpiexec -n N python -m pypack pack ... for N ranks)")
     p.set_defaults(func=_cmd_pack)
 
     st = sub.add_parser("study", help="run a parameter study into one netCDF ensemble",

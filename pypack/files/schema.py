@@ -93,6 +93,8 @@ def pack_to_dataset(pack: Any) -> xr.Dataset:
     attrs["scene_toml"] = pack.scene.to_toml()
     attrs["info_json"] = json.dumps(dict(pack.info))
     attrs["dimension"] = dim
+    # What settled the stages ("fortran" or "lammps"; packs older than the choice: fortran).
+    attrs["engine"] = str(pack.info.get("engine") or "fortran")
     attrs.update(scene_attributes(pack.scene))
     return xr.Dataset(data, attrs=attrs)
 

@@ -104,6 +104,23 @@ def _settle_stage(positions: np.ndarray, velocities: np.ndarray, spins: np.ndarr
     return out.info, history
 
 
+def _lammps_stage(leader: Any, positions: np.ndarray, velocities: np.ndarray,
+                  spins: np.ndarray | None, new_x: np.ndarray, new_r: np.ndarray,
+                  duration: float) -> dict[str, Any]:
+    """One settling stage of the whole bed in LAMMPS (``engine = "lammps"``), in place:
+    ``new_x``, ``new_r`` are the particles added since the last stage."""
+    out = leader.settle(new_x, new_r, duration)
+    positions[:] = out.positions
+    velocities[:] = out.velocities
+    if spins is not None:
+        spins[:] = out.spins
+    return out.info
+
+
+#: The settling engines of :func:`generate`.
+ENGINES = ("fortran", "lammps")
+
+
 def default_max_layers(scene: Scene) -> int:
     """The default bound on the layers of a pack: four times the number a layer of
     density ``layers.density`` that never compacts would need to reach ``domain.height``,
@@ -136,7 +153,8 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
              *, threads: int | str = 1, max_layers: int | None = None,
              should_stop: Callable[[], bool] | None = None, yes: bool = False,
              speed: float | None = None, cost: Estimate | None = None,
-             on_stage: Callable[[StageState], None] | None = None) -> Pack:
+             on_stage: Callable[[StageState], None] | None = None,
+             engine: str = "fortran") -> Pack:
     """Generate one pack by Algorithm 1 (docs/model.md §1).
 
     Layers are added by RSA in the slab [top, top + h0], where top = max(z + r), and the
@@ -182,6 +200,16 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         without it, and the time spent in it is left out of ``info.wall_time_s`` and
         ``layers["wall_time"]``. An exception it raises ends the run and propagates
         as it is (nothing of the unfinished pack is kept).
+    engine : {"fortran", "lammps"}
+        What settles the stages: the compiled core (default), or LAMMPS (the optional
+        ``lammps`` module, ``pip install "pypack[lammps]"``) with the scene's law in its
+        GRANULAR package (docs/model.md, "Engines"); the RSA, the stop rule and the
+        pack are pypack's either way, and ``info.engine`` records which. Under
+        ``mpiexec -n N`` every rank calls ``generate`` with this engine: rank 0 places
+        the layers and returns the pack, the other ranks only settle and return None.
+        ``threads`` must be 1 (LAMMPS runs one thread per rank), no cost is estimated
+        or checked, and a scene key LAMMPS cannot run (near-field forces, an active
+        zone, early stage ends, forward Euler) is a ParameterError.
 
     Returns
     -------
@@ -203,7 +231,43 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         When the estimated wall time is above an hour and ``yes`` is false.
     """
     check_seed(seed)
+    if engine not in ENGINES:
+        raise ParameterError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     threads = resolve_threads(threads)
+    leader = None
+    if engine == "lammps":
+        from ..peer.runtime import rank_of, world
+        from ..peer.stages import Leader, follow
+
+        comm = world()
+        if rank_of(comm) > 0:
+            follow(comm, "one")
+            return None        # type: ignore[return-value]
+        leader = Leader(scene, comm)
+        try:
+            if threads != 1:
+                raise ParameterError(f'threads = {threads} with engine = "lammps": LAMMPS '
+                                     "runs one thread per MPI rank; use threads = 1 and "
+                                     "mpiexec -n N for N ranks")
+            leader.open()
+        except BaseException:
+            leader.close()
+            raise
+    try:
+        return _generate(scene, seed, progress, threads, max_layers, should_stop, yes,
+                         speed, cost, on_stage, leader)
+    finally:
+        if leader is not None:
+            leader.close()
+
+
+def _generate(scene: Scene, seed: int | np.random.SeedSequence, progress: bool,
+              threads: int, max_layers: int | None,
+              should_stop: Callable[[], bool] | None, yes: bool, speed: float | None,
+              cost: Estimate | None, on_stage: Callable[[StageState], None] | None,
+              leader: Any) -> Pack:
+    """:func:`generate` once its engine is ready (``leader``: the LAMMPS session's
+    rank 0, or None for the compiled core)."""
     dim = scene.domain.dimension
     h0, hd = scene.layers.thickness, scene.domain.height
     if max_layers is None:
@@ -224,7 +288,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         raise ParameterError(
             f"dynamics.settle_time = {scene.dynamics.settle_time:g} s is shorter than the "
             f"step dt = {dt:.3g} s: a settling stage would have no step")
-    if cost is None:
+    if cost is None and leader is None:
         check_cost(estimate(scene, threads, speed=speed, dt=dt), yes=yes)
     positions = np.zeros((0, dim))
     velocities = np.zeros((0, dim))
@@ -262,8 +326,13 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
             if spins is not None:
                 spins = np.concatenate([spins, np.zeros((new_r.size,) + spins.shape[1:])])
             t_settle = time.perf_counter()
-            info, history = _settle_stage(positions, velocities, spins, radii, top, scene,
-                                          threads, scene.dynamics.settle_time, dt, history)
+            if leader is None:
+                info, history = _settle_stage(positions, velocities, spins, radii, top,
+                                              scene, threads, scene.dynamics.settle_time,
+                                              dt, history)
+            else:
+                info = _lammps_stage(leader, positions, velocities, spins, new_x, new_r,
+                                     scene.dynamics.settle_time)
             settle_wall = time.perf_counter() - t_settle
             duration = scene.dynamics.settle_time
             height = bed_height(positions, radii, scene)
@@ -271,8 +340,12 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
                 # The layer that completes the bed settles for final_settle_time in all
                 # (docs/model.md §3); a bed that sinks below H_d meanwhile goes on.
                 t_settle = time.perf_counter()
-                more, history = _settle_stage(positions, velocities, spins, radii, top,
-                                              scene, threads, extra, dt, history)
+                if leader is None:
+                    more, history = _settle_stage(positions, velocities, spins, radii, top,
+                                                  scene, threads, extra, dt, history)
+                else:
+                    more = _lammps_stage(leader, positions, velocities, spins,
+                                         new_x[:0], new_r[:0], extra)
                 settle_wall += time.perf_counter() - t_settle
                 info = {**more, **{key: info[key] + more[key] for key in
                                    ("steps", "particle_steps", "wall_time_s", "rebuilds")},
@@ -334,7 +407,9 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
         spawn_key=tuple(spawn_key), version=__version__, stop=scene.layers.stop,
         threads=threads, settled=settled, ke_ratio=ke_ratio,
         contacts_per_particle=contacts, placement=scene.layers.placement,
-        radii_not_placed=int(placer.carried.size))
+        radii_not_placed=int(placer.carried.size),
+        engine="fortran" if leader is None else "lammps",
+        ranks=1 if leader is None else leader.ranks)
     layers = {k: np.asarray(v, dtype=np.float64 if k in ("height", "height_max",
                                                            "kinetic_energy", "wall_time")
                             else np.int64) for k, v in log.items()}

@@ -22,7 +22,7 @@ from ..scene.container import Scene
 _INFO_KEYS = ("n_particles", "n_layers", "height", "height_max", "wall_time_s", "steps",
               "particle_steps", "max_overlap", "kinetic_energy", "dt", "seed", "spawn_key",
               "version", "stop", "threads", "settled", "ke_ratio", "contacts_per_particle",
-              "placement", "radii_not_placed")
+              "placement", "radii_not_placed", "engine", "ranks")
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,6 +82,10 @@ class PackInfo(Mapping[str, Any]):
         ``layers.placement``.
     radii_not_placed : int
         Radii drawn for the last layer that found no place (``"law"`` placement).
+    engine : str
+        What settled the stages: ``"fortran"`` (the compiled core) or ``"lammps"``.
+    ranks : int
+        MPI ranks of the settling engine (1 for the compiled core).
     extra : mapping
         Entries of the stored info that this version does not know.
     """
@@ -106,6 +110,8 @@ class PackInfo(Mapping[str, Any]):
     contacts_per_particle: float | None = None
     placement: str | None = None
     radii_not_placed: int | None = None
+    engine: str | None = None
+    ranks: int | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

@@ -1,0 +1,277 @@
+"""Settling stages in LAMMPS, on one or more MPI ranks (docs/model.md §1, "Engines").
+
+One LAMMPS run lives as long as a pack: each stage adds the particles of the new layer
+(placed by pypack's RSA on rank 0) with their radii and masses, runs the stage's steps
+with the scene's law (:func:`pypack.peer.law.setup_commands`), and gathers the bed back
+so that rank 0 applies the stop rule. LAMMPS keeps its contacts' histories between
+stages itself.
+
+Ranks. Rank 0 leads: it sends every other rank one message per step of the protocol
+(:class:`Leader`); the others follow (:func:`follow`) and never read or write a file.
+A session starts with ``OPEN`` (the scene's TOML) or ``ABORT`` (the leader failed before
+the session started), then ``STAGE`` messages, then ``END``; the command line ends its
+followers with ``EXIT``. A leader that fails ends the session in a ``finally``, so no
+rank waits for ever.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..scene.physics import masses, time_step
+from .law import box_bounds, refuse_unsupported, setup_commands
+from .runtime import lammps_class, rank_of, size_of, world
+
+OPEN, ABORT, STAGE, END, EXIT = "open", "abort", "stage", "end", "exit"
+
+#: LAMMPS's own output: none (pypack reports the run).
+_QUIET = ["-log", "none", "-screen", "none", "-nocite"]
+
+
+@dataclass
+class StageOutput:
+    """The bed after one stage, ordered as the particles were added."""
+
+    positions: np.ndarray        #: (N, dim) m
+    velocities: np.ndarray       #: (N, dim) m/s
+    spins: np.ndarray | None     #: (N, 3) rad/s in 3D, (N,) in 2D; None without rotations
+    info: dict[str, Any]         #: steps, particle_steps, wall_time_s, kinetic_energy, ...
+
+
+@dataclass
+class LammpsStages:
+    """A LAMMPS run of one scene that settles stage after stage (all ranks alike)."""
+
+    scene: Any
+    comm: Any = None
+    lmp: Any = field(init=False, repr=False)
+    count: int = field(init=False, default=0)
+
+    def __post_init__(self) -> None:
+        cls = lammps_class()
+        self.lmp = cls(cmdargs=_QUIET) if self.comm is None else \
+            cls(cmdargs=_QUIET, comm=self.comm)
+        self.lmp.commands_list(setup_commands(self.scene))
+        self.dt = time_step(self.scene)
+
+    def settle(self, data_path: str | None, count: int, duration: float) -> StageOutput:
+        """Add the ``count`` particles of the data file ``data_path`` (written by
+        :func:`write_layer` on rank 0; None: none) at rest and settle the whole bed for
+        ``duration``. Every rank calls this with the same arguments.
+
+        The particles come in by ``read_data ... add append``, which LAMMPS's rank 0
+        reads: the library's ``create_atoms`` writes past the local atoms into the ghost
+        slots of the previous stage, and then overruns the atom map (a crash).
+        """
+        scene, lmp = self.scene, self.lmp
+        dim = scene.domain.dimension
+        if count:
+            lmp.command(f"read_data {data_path} add append")
+            if lmp.get_natoms() != self.count + count:
+                raise ParameterError(
+                    f"LAMMPS kept {lmp.get_natoms() - self.count} of the layer's {count} "
+                    "particles: a particle lies outside its box (domain, layers.thickness)")
+            self.count += count
+        steps = max(1, round(duration / self.dt))
+        t0 = time.perf_counter()
+        lmp.command(f"run {steps} post no")
+        wall = time.perf_counter() - t0
+        x = self._gather("x")[:, :dim]
+        v = self._gather("v")[:, :dim]
+        omega = self._gather("omega")
+        spins = None
+        if scene.dynamics.rotations:
+            spins = omega[:, 2].copy() if dim == 2 else omega
+        radii = self._gather("radius", 1)[:, 0]
+        m = masses(radii, scene.particles.density)
+        energy = 0.5 * float(np.sum(m * np.sum(v * v, axis=1)))
+        if spins is not None:     # j = (2/5) m r^2 (docs/model.md §2)
+            energy += 0.5 * float(np.sum(0.4 * m * radii**2 * np.sum(omega**2, axis=1)))
+        info = {"steps": steps, "particle_steps": steps * self.count, "wall_time_s": wall,
+                "rebuilds": -1, "kinetic_energy": np.array([energy]),
+                "max_overlap": end_overlap(x, radii, scene), "dt": self.dt, "threads": 1,
+                "ranks": size_of(self.comm)}
+        return StageOutput(x, v, spins, info)
+
+    def _gather(self, name: str, count: int = 3) -> np.ndarray:
+        data = self.lmp.gather_atoms(name, 1, count)
+        return np.ctypeslib.as_array(data).reshape(-1, count).copy()
+
+    def close(self) -> None:
+        """End the LAMMPS run (every rank)."""
+        self.lmp.close()
+
+
+def write_layer(path: str, positions: np.ndarray, radii: np.ndarray, scene: Any) -> None:
+    """A LAMMPS data file (``atom_style sphere``) of a new layer: ``id type diameter
+    density x y z``, ids from 1 (``read_data add append`` offsets them), every digit
+    of the positions; density ``particles.density``, so LAMMPS's mass is the sphere's
+    (2D too, docs/model.md §2)."""
+    dim = scene.domain.dimension
+    n = radii.size
+    x = np.zeros((n, 3))
+    x[:, :dim] = positions
+    table = np.column_stack([np.arange(1, n + 1), np.ones(n), 2.0 * radii,
+                             np.full(n, float(scene.particles.density)), x])
+    lo_hi = box_bounds(scene)
+    box = "".join(f"{lo_hi[2 * a]!r} {lo_hi[2 * a + 1]!r} {name}lo {name}hi\n"
+                  for a, name in enumerate("xyz"))
+    with open(path, "w", encoding="ascii") as out:
+        out.write(f"pypack layer\n\n{n} atoms\n1 atom types\n\n{box}\n"
+                  "Atoms # sphere\n\n")
+        np.savetxt(out, table, fmt=["%d", "%d"] + ["%.17g"] * 5)
+
+
+def end_overlap(positions: np.ndarray, radii: np.ndarray, scene: Any) -> float:
+    """Largest overlap over the smaller radius at a stage's end, pairs and walls
+    (``info.max_overlap``: the Fortran engine's is the largest during the stage)."""
+    from ..native.neighbours import neighbour_pairs
+
+    if radii.size == 0:
+        return 0.0
+    dom = scene.domain
+    dim = dom.dimension
+    vert = positions[:, dim - 1]
+    worst = float(np.max((radii - vert) / radii))
+    if dom.cylinder:
+        rho = np.hypot(positions[:, 0], positions[:, 1])
+        worst = max(worst, float(np.max((rho + radii - dom.radius) / radii)))
+    elif not dom.periodic:
+        for axis, length in enumerate(dom.lateral):
+            x = positions[:, axis]
+            worst = max(worst, float(np.max((radii - np.minimum(x, length - x)) / radii)))
+    period = [float(v) for v in dom.lateral] + [0.0] if dom.periodic else None
+    pairs = neighbour_pairs(positions, radii, period=period)
+    if pairs.size:
+        i, j = pairs[:, 0], pairs[:, 1]
+        gap = positions[j] - positions[i]
+        if period is not None:
+            for axis, length in enumerate(dom.lateral):
+                gap[:, axis] -= length * np.round(gap[:, axis] / length)
+        delta = radii[i] + radii[j] - np.linalg.norm(gap, axis=1)
+        worst = max(worst, float(np.max(delta / np.minimum(radii[i], radii[j]))))
+    return max(worst, 0.0)
+
+
+# ----------------------------------------------------------------------------- ranks
+
+@dataclass
+class Leader:
+    """Rank 0's side of a session: it opens the LAMMPS run on every rank, sends each
+    stage's new particles, and ends the session (:meth:`close`, always)."""
+
+    scene: Any
+    comm: Any = None
+    stages: LammpsStages | None = field(init=False, default=None)
+    folder: Any = field(init=False, default=None)      #: rank 0's layer files
+    layers: int = field(init=False, default=0)
+    _closed: bool = field(init=False, default=False)
+
+    @property
+    def ranks(self) -> int:
+        """The MPI ranks LAMMPS runs on."""
+        return size_of(self.comm)
+
+    def open(self) -> None:
+        """Check the scene, then start the LAMMPS run on every rank."""
+        refuse_unsupported(self.scene)
+        self.folder = tempfile.TemporaryDirectory(prefix="pypack-lammps-")
+        self._send((OPEN, self.scene.to_toml()))
+        self.stages = LammpsStages(self.scene, self.comm)
+
+    def settle(self, new_positions: np.ndarray, new_radii: np.ndarray,
+               duration: float) -> StageOutput:
+        """Add the new particles and settle the bed on every rank."""
+        if self.stages is None or self.folder is None:
+            raise RuntimeError("the LAMMPS session is not open")
+        path = None
+        if new_radii.size:
+            path = os.path.join(self.folder.name, f"layer{self.layers}.data")
+            write_layer(path, new_positions, new_radii, self.scene)
+            self.layers += 1
+        message = (STAGE, path, int(new_radii.size), float(duration))
+        self._send(message)
+        out = self.stages.settle(*message[1:])
+        if path is not None:
+            os.remove(path)
+        return out
+
+    def close(self) -> None:
+        """End the session on every rank (``ABORT`` if it never opened); idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._send((END,) if self.stages is not None else (ABORT,))
+        if self.stages is not None:
+            self.stages.close()
+        if self.folder is not None:
+            self.folder.cleanup()
+
+    def _send(self, message: tuple[Any, ...]) -> None:
+        if size_of(self.comm) > 1:
+            self.comm.bcast(message, root=0)
+
+
+def follow(comm: Any, sessions: str = "one") -> int:
+    """A follower rank (rank > 0): settle the stages rank 0 sends, session after session
+    (``sessions = "all"``, until ``EXIT``: the command line) or for one session
+    (``"one"``: a :func:`pypack.generate` call). Returns 0, or 1 if a stage failed here
+    (rank 0 reports the error)."""
+    from ..scene.container import Scene
+
+    if rank_of(comm) == 0:
+        raise RuntimeError("follow() runs on ranks other than 0")
+    status = 0
+    while True:
+        message = comm.bcast(None, root=0)
+        if message[0] == EXIT:
+            return status
+        if message[0] == OPEN:
+            stages = None
+            try:
+                stages = LammpsStages(Scene.from_toml_text(message[1]), comm)
+            except Exception:           # rank 0 meets the same error and reports it
+                status = 1
+            while True:
+                message = comm.bcast(None, root=0)
+                if message[0] != STAGE:
+                    break
+                if stages is not None and status == 0:
+                    try:
+                        stages.settle(*message[1:])
+                    except Exception:
+                        status = 1
+            if stages is not None:
+                stages.close()
+        if sessions == "one":
+            return status
+
+
+def exit_followers(comm: Any) -> None:
+    """Tell the follower ranks of a command-line run to end (rank 0, once)."""
+    if size_of(comm) > 1 and rank_of(comm) == 0:
+        comm.bcast((EXIT,), root=0)
+
+
+def on_ranks(command: Callable[[], int]) -> int:
+    """Run a command-line command with the LAMMPS engine on every MPI rank: rank 0 runs
+    ``command`` and ends the followers when it returns or fails; the other ranks settle
+    its stages and ignore stop signals (rank 0 stops the run, then ends them)."""
+    comm = world()
+    if rank_of(comm) > 0:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, signal.SIG_IGN)
+        return follow(comm, "all")
+    try:
+        return command()
+    finally:
+        exit_followers(comm)
