@@ -20,7 +20,6 @@ import tomllib
 import traceback
 import warnings
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any, NoReturn
 
 from ._version import __version__
@@ -176,36 +175,16 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
     return 0
 
 
-def _study_inputs(path: str) -> list[str]:
-    """The study TOML and every base scene it names, each checked to be a readable TOML
-    file (a syntax error is reported with its file, line and column)."""
-    from .formats import load_toml
-
-    data = load_toml(path, "a study TOML file")
-    root = Path(path).parent
-    bases = [data["base"]] if isinstance(data.get("base"), str) else []
-    for sweep in (data.get("sweep") or {}).values():
-        if isinstance(sweep, dict):
-            bases += [e["base"] for e in sweep.values()
-                      if isinstance(e, dict) and isinstance(e.get("base"), str)]
-    inputs = [path]
-    for base in dict.fromkeys(bases):
-        scene_path = str(root / base)
-        if Path(scene_path).is_file():
-            load_toml(scene_path, "a scene TOML file")
-        inputs.append(scene_path)
-    return inputs
-
-
 def _cmd_study(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .files.durable import NETCDF_SUFFIXES, OutputError, check_output, check_suffix
     from .files.schema import pack_size_bound
     from .study import Study, parts_dir, run_study, summary
+    from .study.plan import study_inputs
 
     check_suffix("pypack study", "-o", args.output, NETCDF_SUFFIXES, "a netCDF study file")
-    inputs = _study_inputs(args.study)
+    inputs = study_inputs(args.study)
     study = Study.from_toml(args.study)
     if args.fast:
         study = dataclasses.replace(study, fast=True)
@@ -257,29 +236,10 @@ def _pack_line(task: Any, part: Any) -> None:      # pypack study -v, per finish
 
 
 def _confirm_study(args: argparse.Namespace, scenes: dict[Any, Any], todo: list[Any]) -> None:
-    """Print the cost of the packs that will run (on resume only those) and refuse or ask
-    as :func:`pypack.packing.estimate.check_cost` does."""
-    from .bench.speed import measured_speed, needs_speed
-    from .packing.estimate import check_cost, describe_cost, estimate
+    from .bench.speed import confirm_study_cost
 
-    counts: dict[Any, int] = {}
-    for task in todo:
-        counts[task.cell_index] = counts.get(task.cell_index, 0) + 1
-
-    def per_pack(speeds: dict[int, float] | None) -> list[Any]:
-        ests = {i: estimate(scenes[i], args.threads, speed=speeds and
-                            speeds[scenes[i].domain.dimension]) for i in counts}
-        return [ests[i] for i, n in counts.items() for _ in range(n)]
-
-    # The speed is measured (once per dimension and build, then stored) when the whole
-    # study's work could take long, even where each pack alone is small.
-    ests = per_pack(None)
-    if needs_speed(ests):
-        ests = per_pack({d: measured_speed(d, args.threads) for d in
-                         {scenes[i].domain.dimension for i in counts}})
-    line = describe_cost(ests, workers=args.workers)
-    _say(args, line if line.startswith("estimate") else f"estimate: {line}")
-    check_cost(ests, workers=args.workers, yes=args.yes)
+    confirm_study_cost(scenes, todo, threads=args.threads, workers=args.workers,
+                       yes=args.yes, say=lambda line: _say(args, line))
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -301,6 +261,18 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
     run_export(args, lambda path, what: _wrote(args, path, what))
     return 0
+
+
+def _cmd_deck(args: argparse.Namespace) -> int:
+    from .export.deck import run_deck
+
+    return run_deck(args, lambda path, what: _wrote(args, path, what))
+
+
+def _cmd_import(args: argparse.Namespace) -> int:
+    from .export.from_dump import run_import
+
+    return run_import(args, lambda path, what: _wrote(args, path, what), _say)
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -421,6 +393,23 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a study file: the pack's index in its cell (may be left out when "
                          "cells hold one pack)")
     ex.set_defaults(func=_cmd_export)
+
+    dk = sub.add_parser("deck", help="a pure LAMMPS input that runs Algorithm 1 (clusters)",
+                        description="Write a LAMMPS input that builds the scene's pack by "
+                                    "itself: mpirun -np N lmp -in in.pack, then pypack "
+                                    "import on its dump. docs/clients.md has the recipe.")
+    dk.add_argument("scene", help="scene TOML file (a box, one radius)")
+    dk.add_argument("-o", "--output", required=True, help="the deck to write (.pack or .in)")
+    dk.add_argument("--seed", type=seed, default=0, help="the deck's default seed (>= 0)")
+    dk.add_argument("--dump", default="pack.dump", help="the dump it writes (default pack.dump)")
+    dk.set_defaults(func=_cmd_deck)
+    im = sub.add_parser("import", help="a LAMMPS dump back into a pack file",
+                        description="Read the last frame of a LAMMPS text dump (a deck's "
+                                    "run) into a pack netCDF file, phi by pypack's rule.")
+    im.add_argument("dump", help="LAMMPS text dump (columns id, x, y, z, radius, ...)")
+    im.add_argument("-o", "--output", required=True, help="the pack netCDF file (.nc)")
+    im.add_argument("--scene", help="scene TOML (default: DUMP.toml beside the dump)")
+    im.set_defaults(func=_cmd_import)
 
     b = sub.add_parser("bench", help="throughput in particle-steps per second",
                        description="Measure particle-steps per second on settled 2D and 3D "

@@ -9,6 +9,8 @@ one (:mod:`pypack.packing.speed_cache`), and never measures.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -74,3 +76,30 @@ def needs_speed(estimates: list[Estimate]) -> bool:
     hour however slow the machine) and not every estimate has a measured speed."""
     work = sum(e.particle_steps for e in estimates)
     return work > CONFIRM_SECONDS * FLOOR_SPEED and not all(e.speed_measured for e in estimates)
+
+
+def confirm_study_cost(scenes: dict[Any, Any], todo: list[Any], *, threads: int,
+                       workers: int, yes: bool, say: Callable[[str], None]) -> None:
+    """Print (through ``say``) the cost of a study's packs that will run (on resume only
+    those) and refuse or ask as :func:`pypack.packing.estimate.check_cost` does; the
+    command line's check before ``pypack study``."""
+    from ..packing.estimate import check_cost, describe_cost, estimate
+
+    counts: dict[Any, int] = {}
+    for task in todo:
+        counts[task.cell_index] = counts.get(task.cell_index, 0) + 1
+
+    def per_pack(speeds: dict[int, float] | None) -> list[Any]:
+        ests = {i: estimate(scenes[i], threads, speed=speeds and
+                            speeds[scenes[i].domain.dimension]) for i in counts}
+        return [ests[i] for i, n in counts.items() for _ in range(n)]
+
+    # The speed is measured (once per dimension and build, then stored) when the whole
+    # study's work could take long, even where each pack alone is small.
+    ests = per_pack(None)
+    if needs_speed(ests):
+        ests = per_pack({d: measured_speed(d, threads) for d in
+                         {scenes[i].domain.dimension for i in counts}})
+    line = describe_cost(ests, workers=workers)
+    say(line if line.startswith("estimate") else f"estimate: {line}")
+    check_cost(ests, workers=workers, yes=yes)

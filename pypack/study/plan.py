@@ -184,3 +184,22 @@ def plan(study: Study, out: str | os.PathLike[str], threads: int = 1) -> list[Ta
     return tasks
 
 
+def study_inputs(path: str) -> list[str]:
+    """The study TOML and every base scene it names, each checked to be a readable TOML
+    file (a syntax error is reported with its file, line and column)."""
+    from ..formats import load_toml
+
+    data = load_toml(path, "a study TOML file")
+    root = Path(path).parent
+    bases = [data["base"]] if isinstance(data.get("base"), str) else []
+    for sweep in (data.get("sweep") or {}).values():
+        if isinstance(sweep, dict):
+            bases += [e["base"] for e in sweep.values()
+                      if isinstance(e, dict) and isinstance(e.get("base"), str)]
+    inputs = [path]
+    for base in dict.fromkeys(bases):
+        scene_path = str(root / base)
+        if Path(scene_path).is_file():
+            load_toml(scene_path, "a scene TOML file")
+        inputs.append(scene_path)
+    return inputs

@@ -1,0 +1,297 @@
+"""The LAMMPS engine (``generate(scene, engine="lammps")``, ``pypack pack --engine
+lammps``, on one rank and under ``mpiexec -n 2``): the law LAMMPS is given against Hertz's
+static overlaps, whole packs against pypack's own independent checks, the refusals, the
+missing-module error, and a batch system's signals on a two-rank run."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import pypack
+from pypack.errors import ParameterError
+from pypack.scene.physics import effective_modulus, masses
+from pypack.testing.checks import check_pack
+
+HAS_LAMMPS = __import__("importlib").util.find_spec("lammps") is not None
+HAS_MPI4PY = __import__("importlib").util.find_spec("mpi4py") is not None
+MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent))
+needs_lammps = pytest.mark.skipif(not HAS_LAMMPS, reason='LAMMPS is not installed: pip '
+                                  'install "pypack[lammps]" (workflows/engines records runs)')
+needs_ranks = pytest.mark.skipif(not (HAS_LAMMPS and HAS_MPI4PY and MPIEXEC),
+                                 reason="LAMMPS, mpi4py or mpiexec is not installed: pip "
+                                        'install "pypack[lammps]"')
+
+SMALL = {"domain": {"dimension": 3, "length": 0.2, "width": 0.2, "height": 0.08},
+         "particles": {"radius": 0.01},
+         "layers": {"thickness": 0.06, "density": 0.25}}
+
+
+def small(**changes: object) -> pypack.Scene:
+    return pypack.Scene.from_dict(SMALL).replace(**changes)
+
+
+def run_cli(args: list[str], ranks: int | None = None, timeout: float = 240.0,
+            cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    command = [sys.executable, "-m", "pypack", *args]
+    if ranks is not None:
+        command = [MPIEXEC or "mpiexec", "-n", str(ranks), *command]
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout, cwd=cwd,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+
+
+# ------------------------------------------------------------------- the law LAMMPS runs
+
+def _settle_column(scene: pypack.Scene, count: int, duration: float) -> np.ndarray:
+    """``count`` spheres stacked on the floor at x = y = the floor's middle, settled in
+    LAMMPS by the engine's own stage; their final vertical positions."""
+    from pypack.peer.stages import LammpsStages, write_layer
+
+    r = scene.particles.radius
+    dim = scene.domain.dimension
+    middle = [0.5 * v for v in scene.domain.lateral] if not scene.domain.cylinder else [0.0, 0.0]
+    x = np.array([[*middle, r * (1.0 + 2.02 * k)] for k in range(count)])[:, :dim] \
+        if dim == 3 else np.array([[middle[0], r * (1.0 + 2.02 * k)] for k in range(count)])
+    stages = LammpsStages(scene)
+    try:
+        folder = Path(os.environ.get("TMPDIR", "/tmp"))
+        path = folder / f"pypack-column-{os.getpid()}.data"
+        write_layer(str(path), x, np.full(count, r), scene)
+        out = stages.settle(str(path), count, duration)
+        path.unlink()
+    finally:
+        stages.close()
+    assert np.allclose(out.positions[:, :dim - 1], x[:, :dim - 1], atol=1e-12)
+    return out.positions[:, dim - 1]
+
+
+@needs_lammps
+@pytest.mark.parametrize("where", ["box", "cylinder", "periodic", "box2d"])
+def test_a_column_at_rest_has_hertz_static_overlaps(where: str) -> None:
+    """Two spheres stacked on the floor, settled by LAMMPS with the scene's law: the floor
+    carries 2 m g and the pair m g, and each overlap is Hertz's static one, F = (4/3) E*
+    sqrt(r*) delta^(3/2) (eq. 7), with E* of eq. 8 between the particles and for the
+    walls (a wall modulus and Poisson ratio of their own), r* = r at the floor and r/2
+    between the two, and m the sphere's mass in 2D too (docs/model.md §2)."""
+    base = {"domain": {"dimension": 3, "length": 0.1, "width": 0.1, "height": 0.05},
+            "particles": {"radius": 0.01, "density": 2500.0},
+            "material": {"young": 2.0e7, "poisson": 0.3, "wall_young": 5.0e8,
+                         "wall_poisson": 0.2, "damping": 0.3}}
+    if where == "cylinder":
+        base["domain"] = {"dimension": 3, "shape": "cylinder", "radius": 0.05, "height": 0.05}
+    elif where == "periodic":
+        base["domain"]["periodic"] = True
+    elif where == "box2d":
+        base["domain"] = {"dimension": 2, "length": 0.1, "height": 0.05}
+    scene = pypack.Scene.from_dict(base)
+    mat, r = scene.material, scene.particles.radius
+    m = float(masses(np.array([r]), scene.particles.density)[0])
+    w = m * scene.forces.gravity
+    e_pair = effective_modulus(mat.young, mat.poisson, mat.young, mat.poisson)
+    e_wall = effective_modulus(mat.young, mat.poisson, mat.wall_young, mat.wall_poisson)
+
+    def overlap(force: float, rstar: float, estar: float) -> float:
+        return (3.0 * force / (4.0 * estar * math.sqrt(rstar))) ** (2.0 / 3.0)
+
+    z = _settle_column(scene, 2, duration=3.0)
+    np.testing.assert_allclose(r - z[0], overlap(2.0 * w, r, e_wall), rtol=1e-5)
+    np.testing.assert_allclose(2.0 * r - (z[1] - z[0]), overlap(w, 0.5 * r, e_pair),
+                               rtol=1e-5)
+
+
+# ------------------------------------------------------------------------ whole packs
+
+def _read(path: Path) -> tuple[pypack.Pack, dict]:
+    with xr.open_dataset(path) as ds:
+        attrs = dict(ds.attrs)
+    return pypack.Pack.from_netcdf(path), attrs
+
+
+@needs_lammps
+def test_the_engine_builds_a_checked_pack_on_one_rank(tmp_path: Path) -> None:
+    """``pypack pack --engine lammps``: a pack that passes pypack's independent checks
+    (inside the walls, overlaps below the bound by brute force, at rest, H_d reached),
+    with every layer of pypack's RSA count, and the engine in the file's attributes."""
+    scene_path = tmp_path / "scene.toml"
+    scene_path.write_text(small().to_toml())
+    out = run_cli(["pack", str(scene_path), "--engine", "lammps", "--seed", "3", "-o",
+                   str(tmp_path / "p.nc")])
+    assert out.returncode == 0, out.stderr
+    pack, attrs = _read(tmp_path / "p.nc")
+    assert attrs["engine"] == "lammps" and pack.info["engine"] == "lammps"
+    assert pack.info["ranks"] == 1 and pack.info["threads"] == 1
+    assert check_pack(pack, phi_range=(0.45, 0.64)).problems == ()
+    fortran = pypack.generate(small(), 3)
+    assert fortran.info["engine"] == "fortran"
+    assert set(pack.layers["added"]) == set(fortran.layers["added"]) == {144}
+
+
+@needs_ranks
+def test_two_ranks_under_mpiexec_build_the_same_kind_of_pack(tmp_path: Path) -> None:
+    """``mpiexec -n 2 python -m pypack pack ... --engine lammps``: one file, written by
+    rank 0, recording 2 ranks; the pack passes the same checks; its first layer is the
+    one rank 0's RSA placed, so its size equals the one-rank run's."""
+    scene_path = tmp_path / "scene.toml"
+    scene_path.write_text(small().to_toml())
+    out = run_cli(["pack", str(scene_path), "--engine", "lammps", "--seed", "3", "-o",
+                   str(tmp_path / "p2.nc")], ranks=2)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.count("wrote") == 1          # rank 1 prints nothing
+    pack, attrs = _read(tmp_path / "p2.nc")
+    assert attrs["engine"] == "lammps" and pack.info["ranks"] == 2
+    assert check_pack(pack, phi_range=(0.45, 0.64)).problems == ()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p2.nc", "scene.toml"]
+
+
+@needs_ranks
+def test_a_leader_error_ends_every_rank(tmp_path: Path) -> None:
+    """An error on rank 0 in the middle of a pack (the layer bound) ends the followers
+    too: the API under mpiexec returns on every rank in bounded time."""
+    script = tmp_path / "run.py"
+    script.write_text(
+        "import sys, pypack\n"
+        f"scene = pypack.Scene.from_toml({str(tmp_path / 'scene.toml')!r})\n"
+        "try:\n"
+        "    pack = pypack.generate(scene, 1, engine='lammps', max_layers=1)\n"
+        "except pypack.PypackError as exc:\n"
+        "    print('rank 0:', exc)\n"
+        "else:\n"
+        "    print('follower returned', pack)\n")
+    (tmp_path / "scene.toml").write_text(small().to_toml())
+    out = subprocess.run([MPIEXEC or "mpiexec", "-n", "2", sys.executable, str(script)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "rank 0: the pack did not reach domain.height" in out.stdout
+    assert "follower returned None" in out.stdout
+
+
+def _start_long_run(tmp_path: Path) -> tuple[subprocess.Popen[str], Path]:
+    scene_path = tmp_path / "long.toml"
+    scene_path.write_text(small(**{"domain.height": 1.0}).to_toml())
+    proc = subprocess.Popen([MPIEXEC or "mpiexec", "-n", "2", sys.executable, "-m", "pypack",
+                             "pack", str(scene_path), "--engine", "lammps", "-o",
+                             str(tmp_path / "p.nc")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(5.0)
+    assert proc.poll() is None
+    return proc, scene_path
+
+
+def _finish(proc: subprocess.Popen[str], scene_path: Path) -> str:
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    left = subprocess.run(["pgrep", "-f", str(scene_path)], capture_output=True, text=True)
+    assert left.stdout.strip() == "", "a rank is still running"
+    return err
+
+
+@needs_ranks
+@pytest.mark.parametrize("group", [False, True], ids=["to-mpiexec", "to-every-rank"])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_stop_signal_under_mpiexec_ends_every_rank_and_writes_nothing(
+        tmp_path: Path, sig: int, group: bool) -> None:
+    """SIGTERM or SIGINT to ``mpiexec`` (which passes it on to the ranks), or to every
+    process of the run at once (as Slurm's scancel does): one line, exit 128 + the
+    signal, no pack file, no part file, no lock, and no rank left running."""
+    proc, scene_path = _start_long_run(tmp_path)
+    os.killpg(proc.pid, sig) if group else os.kill(proc.pid, sig)
+    err = _finish(proc, scene_path)
+    assert proc.returncode == 128 + sig, err
+    assert err.strip().splitlines()[-1].startswith("pypack: interrupted"), err
+    assert "nothing was written" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml"]
+
+
+@needs_ranks
+def test_a_hangup_of_mpiexec_loses_no_data_and_the_next_run_goes_on(tmp_path: Path) -> None:
+    """SIGHUP kills ``mpiexec`` itself (its own default), and it takes the ranks down
+    with it: no pack file and no rank left; the lock it leaves is taken over by the next
+    run, which writes its pack."""
+    proc, scene_path = _start_long_run(tmp_path)
+    os.kill(proc.pid, signal.SIGHUP)
+    _finish(proc, scene_path)
+    assert proc.returncode in (-signal.SIGHUP, 128 + signal.SIGHUP)
+    assert not (tmp_path / "p.nc").exists()
+    assert set(p.name for p in tmp_path.iterdir()) <= {"long.toml", "p.nc.lock"}
+    scene_path.write_text(small().to_toml())
+    out = run_cli(["pack", str(scene_path), "--engine", "lammps", "-o",
+                   str(tmp_path / "p.nc")], ranks=2)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "p.nc").is_file()
+
+
+# ----------------------------------------------------------------------- refusals
+
+@pytest.mark.parametrize("changes, key", [
+    ({"forces.nearfield.alpha1": 1e-3, "forces.nearfield.beta1": 100.0,
+      "forces.nearfield.cutoff": 0.005}, "forces.nearfield"),
+    ({"dynamics.integrator": "forward-euler", "dynamics.dt": 1e-5}, "dynamics.integrator"),
+    ({"dynamics.active_depth": 4.0}, "dynamics.active_depth"),
+    ({"dynamics.ke_stop": 1e-9}, "dynamics.ke_stop"),
+    ({"dynamics.settled_energy": 1e-3}, "dynamics.settled_energy"),
+    ({"material.damping": 0.95}, "material.damping"),
+    ({"material.damping": 0.0}, "material.damping"),
+])
+def test_what_lammps_lacks_is_refused_naming_the_key(changes: dict, key: str) -> None:
+    with pytest.raises(ParameterError, match=key.replace(".", r"\.")) as info:
+        pypack.generate(small(**changes), 1, engine="lammps")
+    assert "\n" not in str(info.value)
+
+
+def test_an_unknown_engine_and_threads_are_refused() -> None:
+    with pytest.raises(ParameterError, match="engine must be one of fortran, lammps"):
+        pypack.generate(small(), 1, engine="yade")
+    if HAS_LAMMPS:
+        with pytest.raises(ParameterError, match="threads = 2 with engine"):
+            pypack.generate(small(), 1, engine="lammps", threads=2)
+
+
+def test_without_lammps_the_error_says_how_to_install_it(tmp_path: Path) -> None:
+    """A Python where ``import lammps`` fails: one line naming the extra to install."""
+    fake = tmp_path / "site" / "lammps"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("raise ImportError('no LAMMPS here')\n")
+    scene_path = tmp_path / "scene.toml"
+    scene_path.write_text(small().to_toml())
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(tmp_path / "site"), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, "-m", "pypack", "pack", str(scene_path),
+                          "--engine", "lammps"], capture_output=True, text=True,
+                         timeout=120, env=env)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'pip install "pypack[lammps]"' in lines[0], out.stderr
+
+
+def test_ranks_without_mpi4py_are_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Under a launcher with 2 ranks and no mpi4py, each rank would build its own pack:
+    refused, with the install line."""
+    from pypack.peer import runtime
+
+    monkeypatch.setenv("PMI_SIZE", "2")
+    monkeypatch.setitem(sys.modules, "mpi4py", None)
+    with pytest.raises(runtime.EngineUnavailable, match="2 MPI ranks need mpi4py"):
+        runtime.world()
+
+
+def test_the_pack_file_records_the_fortran_engine() -> None:
+    from pypack.files.schema import pack_to_dataset
+
+    ds = pack_to_dataset(pypack.generate(small(), 1))
+    assert ds.attrs["engine"] == "fortran"
+    assert json.loads(ds.attrs["info_json"])["engine"] == "fortran"
