@@ -137,6 +137,29 @@ def test_the_engine_builds_a_checked_pack_on_one_rank(tmp_path: Path) -> None:
     assert set(pack.layers["added"]) == set(fortran.layers["added"]) == {144}
 
 
+@needs_lammps
+@pytest.mark.parametrize("where, law", [
+    ("box2d", "sliding"), ("box2d", "mindlin"), ("box2d", "mindlin-sds"),
+    ("periodic", "mindlin"), ("cylinder", "mindlin-sds"), ("cylinder", "sliding")])
+def test_every_container_and_law_lammps_has_builds_a_checked_pack(where: str,
+                                                                  law: str) -> None:
+    """The engine in the API, each container, each tangential and rolling law: packs
+    that pass pypack's independent checks (inside, overlaps, at rest, H_d)."""
+    changes = {"sliding": {}, "mindlin": {"material.tangential": "mindlin"},
+               "mindlin-sds": {"material.tangential": "mindlin", "material.rolling": "sds",
+                               "material.rolling_stiffness": 100.0,
+                               "material.rolling_friction": 0.1}}[law]
+    base = {"box2d": {"domain": {"dimension": 2, "length": 0.5, "height": 0.1},
+                      "particles": {"radius": 0.01}},
+            "periodic": {**SMALL, "domain": {**SMALL["domain"], "periodic": True}},
+            "cylinder": {**SMALL, "domain": {"dimension": 3, "shape": "cylinder",
+                                             "radius": 0.12, "height": 0.06}}}[where]
+    scene = pypack.Scene.from_dict(base).replace(**changes, **{"dynamics.dt": "auto"})
+    pack = pypack.generate(scene, 2, engine="lammps")
+    assert pack.info["engine"] == "lammps" and pack.scene == scene
+    assert check_pack(pack, loose_ok=True).problems == ()
+
+
 @needs_ranks
 def test_two_ranks_under_mpiexec_build_the_same_kind_of_pack(tmp_path: Path) -> None:
     """``mpiexec -n 2 python -m pypack pack ... --engine lammps``: one file, written by

@@ -10,17 +10,13 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import ParameterError
+from ..peer.law import SLIDING_MULTIPLIER, granular_model, lammps_wall_young
 from .common import PathLike, beside, description, load, write_text
-from .contact import lammps_wall_young
 from .lammps_data import write_lammps_data
 from .settings import RunValues, Sourced, header, run_values
 
 #: The contact laws an exported script can use.
 LAWS = ("mindlin", "sliding")
-
-#: Multiplier of the tangential damping of the ``sliding`` law: the friction is
-#: mu F_n whenever the contact slides faster than mu F_n / (X eta_n), continuous sliding.
-SLIDING_MULTIPLIER = 1.0e4
 
 WHY_MINDLIN = [
     "# Tangential law: mindlin (Hertz-Mindlin with a Coulomb limit mu F_n). The paper's law",
@@ -42,25 +38,13 @@ def check_law(law: str) -> None:
 
 
 def _granular(values: RunValues, young: float, mu: float, law: str, material: Any) -> str:
-    """The ``pair_coeff`` / ``wall/gran granular`` model words of one contact kind: the
-    scene's own x_gamma,t (``material.tangential_damping``) for mindlin, and its sds
-    rolling resistance (``material.rolling``), which are the same laws (docs/model.md
-    §2)."""
-    e, nu = values.restitution.value, values.poisson.value
-    rolling = ""
-    if material.rolling == "sds":
-        rolling = (f" rolling sds {material.rolling_stiffness!r} {material.rolling_damping!r} "
-                   f"{material.rolling_friction!r}")
-    if law == "mindlin":
-        tangential = f"tangential mindlin NULL {float(material.tangential_damping)!r} {mu!r}"
-    else:
-        if mu > 0.0 and e == 1.0:
-            raise ParameterError("--law sliding needs material.damping > 0: LAMMPS's "
-                                 "linear_nohistory friction is a multiple of the normal "
-                                 "damping; use --law mindlin")
-        tangential = f"tangential linear_nohistory {SLIDING_MULTIPLIER:g} {mu!r}"
-    return (f"hertz/material {young!r} {e!r} {nu!r} damping coeff_restitution {tangential}"
-            f"{rolling} limit_damping")
+    """The ``pair_coeff`` / ``wall/gran granular`` model words of one contact kind, the
+    LAMMPS engine's (:func:`pypack.peer.law.granular_model`) with the export's law."""
+    if law == "sliding" and mu > 0.0 and values.restitution.value == 1.0:
+        raise ParameterError("--law sliding needs material.damping > 0: LAMMPS's "
+                             "linear_nohistory friction is a multiple of the normal "
+                             "damping; use --law mindlin")
+    return granular_model(material, young, mu, law)
 
 
 def lammps_input(pack: Any, data_name: str, *, law: str = "mindlin",

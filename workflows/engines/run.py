@@ -6,6 +6,11 @@ python -m pypack pack ... --engine lammps`` for N ranks):
 - ``phi``: paper example 5.3 (rotations on), seeds 1-3, interleaved by seed: the
   Fortran engine, then the LAMMPS engine on each rank count of ``--ranks``. phi, N,
   layers and wall time of every pack, and the mean and standard deviation per engine.
+- ``deck``: the deck (``pypack deck``, run by the wheel's ``lmp`` on one rank, read back
+  by ``pypack import``) against the engine (``--engine lammps``, one rank) on a small
+  scene, 5.3 on a 0.4 m x 0.4 m floor, 0.3 m high, ``--seeds`` each: phi per seed and
+  the mean and standard deviation of each (the deck places layers with LAMMPS's own
+  RSA, so the packs differ seed by seed; the question is whether their phi does).
 - ``ranks``: the speed-up of 2 ranks against 1 on a 4 m x 4 m floor (5.3's law and
   spheres, ``--layers`` layers of ``--settle`` s each), ``--repeats`` interleaved runs;
   ``--busy`` adds a row with one busy process (a spinning Python loop) beside the runs.
@@ -15,6 +20,7 @@ Needs ``pip install "pypack[lammps]"``. Not part of CI.
 Usage::
 
     python workflows/engines/run.py phi [--seeds 1 2 3] [--ranks 1 2] [--out DIR]
+    python workflows/engines/run.py deck [--seeds 1 2 3 4 5] [--out DIR]
     python workflows/engines/run.py ranks [--repeats 2] [--layers 2] [--settle 0.5]
         [--busy] [--out DIR]
 """
@@ -87,6 +93,59 @@ def measure_phi(args: argparse.Namespace, folder: Path) -> list[str]:
                             "wall s (mean)"], table)]
 
 
+def run_deck(scene_path: Path, seed: int, folder: Path) -> dict[str, Any]:
+    """One pack by the deck: ``pypack deck``, the wheel's ``lmp``, ``pypack import``."""
+    import lammps
+
+    work = folder / f"deck{seed}"
+    work.mkdir()
+    pypack = [sys.executable, "-m", "pypack"]
+    subprocess.run([*pypack, "deck", str(scene_path), "-o", str(work / "in.pack"), "--seed",
+                    str(seed), "-q"], check=True)
+    lmp = Path(lammps.__file__).parent / "lmp"
+    env = {**os.environ, "OMP_NUM_THREADS": "1",
+           "LD_LIBRARY_PATH": str(Path(sys.prefix) / "lib")}     # the mpich wheel's libmpi
+    t0 = time.perf_counter()
+    subprocess.run([str(lmp), "-in", "in.pack", "-log", "none", "-screen", "none"],
+                   cwd=work, env=env, check=True)
+    wall = time.perf_counter() - t0
+    subprocess.run([*pypack, "import", str(work / "pack.dump"), "-o", str(work / "pack.nc"),
+                    "-q"], check=True)
+    with xr.open_dataset(work / "pack.nc") as ds:
+        info = json.loads(ds.attrs["info_json"])
+        phi = float(ds["phi"])
+    return {"engine": "deck", "ranks": 1, "seed": seed, "phi": phi,
+            "n": info["n_particles"], "layers": info["n_layers"], "wall_s": wall,
+            "core_s": wall}
+
+
+def measure_deck(args: argparse.Namespace, folder: Path) -> list[str]:
+    scene = example_scene("5.3").replace(**{"domain.length": 0.4, "domain.width": 0.4,
+                                            "domain.height": 0.3})
+    scene_path = folder / "small.toml"
+    scene_path.write_text(scene.to_toml())
+    rows = []
+    for seed in args.seeds:
+        rows.append(run_deck(scene_path, seed, folder))
+        rows.append(run_pack(scene_path, seed, folder / f"engine{seed}.nc", "lammps", 1))
+        print(f"seed {seed}: deck {rows[-2]['phi']:.4f}, engine {rows[-1]['phi']:.4f}",
+              file=sys.stderr, flush=True)
+    write_csv(args.out / "deck.csv", rows)
+    table = []
+    for engine, label in (("deck", "deck (create_atoms RSA)"),
+                          ("lammps", "--engine lammps (pypack's RSA)")):
+        mine = [r for r in rows if r["engine"] == engine]
+        phis = [r["phi"] for r in mine]
+        table.append([label, " / ".join(f"{p:.4f}" for p in phis),
+                      f"{statistics.mean(phis):.4f}", f"{statistics.stdev(phis):.4f}",
+                      " / ".join(str(r["n"]) for r in mine),
+                      f"{statistics.mean(r['wall_s'] for r in mine):.1f}"])
+    return ["# The deck against the engine: 5.3 on a 0.4 m x 0.4 m floor, 0.3 m high, "
+            f"one rank (seeds {', '.join(map(str, args.seeds))})", "",
+            markdown_table(["run", "phi per seed", "mean", "sd", "N", "wall s (mean)"],
+                           table)]
+
+
 def floor_scene(args: argparse.Namespace) -> Any:
     """5.3 on a 4 m x 4 m floor, ``args.layers`` layers of ``args.settle`` s (the bed
     height is set so that the stop rule ends it after about that many layers)."""
@@ -132,7 +191,7 @@ def measure_ranks(args: argparse.Namespace, folder: Path) -> list[str]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("what", choices=("phi", "ranks"))
+    parser.add_argument("what", choices=("phi", "deck", "ranks"))
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--repeats", type=int, default=2)
@@ -143,7 +202,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="pypack-engines-") as tmp:
-        lines = (measure_phi if args.what == "phi" else measure_ranks)(args, Path(tmp))
+        measure = {"phi": measure_phi, "deck": measure_deck, "ranks": measure_ranks}
+        lines = measure[args.what](args, Path(tmp))
     lines += ["", f"Command: `{command_line(__file__)}`", "",
               f"Machine: {format_machine()}; revision {revision(HERE)}."]
     write_report(args.out / f"{args.what}.md", lines)
