@@ -23,6 +23,7 @@ MODEL_SECTIONS = (
     "§4 Packing density",
     "§5 Reference data",
     "§6 Corrections to the paper",
+    "§7 Engines: the compiled core and LAMMPS",
 )
 
 

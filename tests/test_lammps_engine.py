@@ -312,6 +312,20 @@ def test_ranks_without_mpi4py_are_refused(monkeypatch: pytest.MonkeyPatch) -> No
         runtime.world()
 
 
+@needs_lammps
+def test_one_process_needs_no_mpi4py(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``pip install lammps`` alone: one process, no launcher, no mpi4py, runs LAMMPS on
+    its own world."""
+    from pypack.peer import runtime
+
+    for name in runtime._WORLD_SIZE_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setitem(sys.modules, "mpi4py", None)
+    assert runtime.world() is None
+    pack = pypack.generate(small(**{"domain.height": 0.03}), 1, engine="lammps")
+    assert pack.info["ranks"] == 1 and check_pack(pack, loose_ok=True).problems == ()
+
+
 def test_the_pack_file_records_the_fortran_engine() -> None:
     from pypack.files.schema import pack_to_dataset
 

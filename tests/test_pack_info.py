@@ -23,7 +23,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::pypack.UnsettledPackWarning")
 KEYS = ["n_particles", "n_layers", "height", "height_max", "wall_time_s", "steps",
         "particle_steps", "max_overlap", "kinetic_energy", "dt", "seed", "spawn_key",
         "version", "stop", "threads", "settled", "ke_ratio", "contacts_per_particle",
-        "placement", "radii_not_placed"]
+        "placement", "radii_not_placed", "engine", "ranks"]
 
 #: The info of a pack file of the first pypack that wrote one: no settled, ke_ratio,
 #: contacts_per_particle (added later), placement, radii_not_placed (later still).
@@ -48,6 +48,7 @@ def test_attributes_and_mapping_agree_with_the_pack(pack: pypack.Pack) -> None:
     assert info.seed == 3 and info.spawn_key == () and info["spawn_key"] == []
     assert info.version == pypack.__version__ and info.threads == 1
     assert info.stop == "surface" and info.placement == "law"
+    assert info.engine == "fortran" and info.ranks == 1
     assert list(info) == list(info.keys()) == KEYS and len(info) == len(KEYS)
     assert dict(info.items()) == {k: info[k] for k in KEYS}
     assert info.get("settled") is info.settled and info.get("nothing", 5) == 5

@@ -203,7 +203,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     engine : {"fortran", "lammps"}
         What settles the stages: the compiled core (default), or LAMMPS (the optional
         ``lammps`` module, ``pip install "pypack[lammps]"``) with the scene's law in its
-        GRANULAR package (docs/model.md, "Engines"); the RSA, the stop rule and the
+        GRANULAR package (docs/model.md §7); the RSA, the stop rule and the
         pack are pypack's either way, and ``info.engine`` records which. Under
         ``mpiexec -n N`` every rank calls ``generate`` with this engine: rank 0 places
         the layers and returns the pack, the other ranks only settle and return None.
@@ -214,7 +214,8 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
     Returns
     -------
     Pack
-        With ``info`` a :class:`~pypack.packing.records.PackInfo`.
+        With ``info`` a :class:`~pypack.packing.records.PackInfo`; None on the ranks
+        other than 0 of an ``engine = "lammps"`` run under ``mpiexec``.
 
     Raises
     ------
@@ -266,7 +267,7 @@ def _generate(scene: Scene, seed: int | np.random.SeedSequence, progress: bool,
               should_stop: Callable[[], bool] | None, yes: bool, speed: float | None,
               cost: Estimate | None, on_stage: Callable[[StageState], None] | None,
               leader: Any) -> Pack:
-    """:func:`generate` once its engine is ready (``leader``: the LAMMPS session's
+    """:func:`generate` once its engine is ready (``leader``: the LAMMPS engine run's
     rank 0, or None for the compiled core)."""
     dim = scene.domain.dimension
     h0, hd = scene.layers.thickness, scene.domain.height

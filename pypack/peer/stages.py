@@ -1,4 +1,4 @@
-"""Settling stages in LAMMPS, on one or more MPI ranks (docs/model.md §1, "Engines").
+"""Settling stages in LAMMPS, on one or more MPI ranks (docs/model.md §7).
 
 One LAMMPS run lives as long as a pack: each stage adds the particles of the new layer
 (placed by pypack's RSA on rank 0) with their radii and masses, runs the stage's steps
@@ -8,9 +8,9 @@ stages itself.
 
 Ranks. Rank 0 leads: it sends every other rank one message per step of the protocol
 (:class:`Leader`); the others follow (:func:`follow`) and never read or write a file.
-A session starts with ``OPEN`` (the scene's TOML) or ``ABORT`` (the leader failed before
-the session started), then ``STAGE`` messages, then ``END``; the command line ends its
-followers with ``EXIT``. A leader that fails ends the session in a ``finally``, so no
+An engine run (one pack) starts with ``OPEN`` (the scene's TOML) or ``ABORT`` (the
+leader failed before the run started), then ``STAGE`` messages, then ``END``; the
+command line ends its followers with ``EXIT``. A leader that fails ends the run in a ``finally``, so no
 rank waits for ever.
 """
 
@@ -63,10 +63,12 @@ class LammpsStages:
         self.lmp.commands_list(setup_commands(self.scene))
         self.dt = time_step(self.scene)
 
-    def settle(self, data_path: str | None, count: int, duration: float) -> StageOutput:
+    def settle(self, data_path: str | None, count: int,
+               duration: float) -> StageOutput | None:
         """Add the ``count`` particles of the data file ``data_path`` (written by
         :func:`write_layer` on rank 0; None: none) at rest and settle the whole bed for
-        ``duration``. Every rank calls this with the same arguments.
+        ``duration``. Every rank calls this with the same arguments; rank 0 gets the
+        bed, the other ranks None.
 
         The particles come in by ``read_data ... add append``, which LAMMPS's rank 0
         reads: the library's ``create_atoms`` writes past the local atoms into the ghost
@@ -85,13 +87,14 @@ class LammpsStages:
         t0 = time.perf_counter()
         lmp.command(f"run {steps} post no")
         wall = time.perf_counter() - t0
-        x = self._gather("x")[:, :dim]
-        v = self._gather("v")[:, :dim]
-        omega = self._gather("omega")
+        bed = self._gather_bed()
+        if bed is None:                 # a follower: rank 0 holds the bed
+            return None
+        x, v = bed["x"][:, :dim], bed["v"][:, :dim]
+        omega, radii = bed["omega"], bed["radius"]
         spins = None
         if scene.dynamics.rotations:
             spins = omega[:, 2].copy() if dim == 2 else omega
-        radii = self._gather("radius", 1)[:, 0]
         m = masses(radii, scene.particles.density)
         energy = 0.5 * float(np.sum(m * np.sum(v * v, axis=1)))
         if spins is not None:     # j = (2/5) m r^2 (docs/model.md §2)
@@ -102,9 +105,28 @@ class LammpsStages:
                 "ranks": size_of(self.comm)}
         return StageOutput(x, v, spins, info)
 
-    def _gather(self, name: str, count: int = 3) -> np.ndarray:
-        data = self.lmp.gather_atoms(name, 1, count)
-        return np.ctypeslib.as_array(data).reshape(-1, count).copy()
+    def _gather_bed(self) -> dict[str, np.ndarray] | None:
+        """Every rank's own atoms sent to rank 0 (one MPI gather; the other ranks get
+        None), ordered by atom id, that is, as the particles were added. LAMMPS's own
+        ``gather_atoms`` would give every rank the whole bed."""
+        n = int(self.lmp.extract_global("nlocal"))
+        atom = self.lmp.numpy.extract_atom
+        local = {name: np.array(atom(name)[:n], dtype=np.float64).reshape(n, -1)
+                 for name in ("x", "v", "omega", "radius")}
+        local["id"] = np.array(atom("id")[:n], dtype=np.int64)
+        parts = [local] if self.comm is None else self.comm.gather(local, root=0)
+        if parts is None:
+            return None
+        ids = np.concatenate([p["id"] for p in parts])
+        order = np.argsort(ids, kind="stable")
+        if ids.size != self.count or not np.array_equal(ids[order],
+                                                        np.arange(1, self.count + 1)):
+            raise RuntimeError(f"LAMMPS holds {ids.size} atoms, not the {self.count} "
+                               "added: atoms were lost")
+        bed = {name: np.concatenate([p[name] for p in parts])[order]
+               for name in ("x", "v", "omega", "radius")}
+        bed["radius"] = bed["radius"][:, 0]
+        return bed
 
     def close(self) -> None:
         """End the LAMMPS run (every rank)."""
@@ -166,8 +188,8 @@ def end_overlap(positions: np.ndarray, radii: np.ndarray, scene: Any) -> float:
 
 @dataclass
 class Leader:
-    """Rank 0's side of a session: it opens the LAMMPS run on every rank, sends each
-    stage's new particles, and ends the session (:meth:`close`, always)."""
+    """Rank 0's side of an engine run: it opens the LAMMPS run on every rank, sends each
+    stage's new particles, and ends the run (:meth:`close`, always)."""
 
     scene: Any
     comm: Any = None
@@ -192,7 +214,7 @@ class Leader:
                duration: float) -> StageOutput:
         """Add the new particles and settle the bed on every rank."""
         if self.stages is None or self.folder is None:
-            raise RuntimeError("the LAMMPS session is not open")
+            raise RuntimeError("the LAMMPS engine is not open")
         path = None
         if new_radii.size:
             path = os.path.join(self.folder.name, f"layer{self.layers}.data")
@@ -203,10 +225,12 @@ class Leader:
         out = self.stages.settle(*message[1:])
         if path is not None:
             os.remove(path)
+        if out is None:
+            raise RuntimeError("rank 0 got no bed from LAMMPS")
         return out
 
     def close(self) -> None:
-        """End the session on every rank (``ABORT`` if it never opened); idempotent."""
+        """End the engine run on every rank (``ABORT`` if it never opened); idempotent."""
         if self._closed:
             return
         self._closed = True
@@ -221,9 +245,9 @@ class Leader:
             self.comm.bcast(message, root=0)
 
 
-def follow(comm: Any, sessions: str = "one") -> int:
-    """A follower rank (rank > 0): settle the stages rank 0 sends, session after session
-    (``sessions = "all"``, until ``EXIT``: the command line) or for one session
+def follow(comm: Any, runs: str = "one") -> int:
+    """A follower rank (rank > 0): settle the stages rank 0 sends, pack after pack
+    (``runs = "all"``, until ``EXIT``: the command line) or for one pack
     (``"one"``: a :func:`pypack.generate` call). Returns 0, or 1 if a stage failed here
     (rank 0 reports the error)."""
     from ..scene.container import Scene
@@ -252,7 +276,7 @@ def follow(comm: Any, sessions: str = "one") -> int:
                         status = 1
             if stages is not None:
                 stages.close()
-        if sessions == "one":
+        if runs == "one":
             return status
 
 

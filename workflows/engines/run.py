@@ -184,8 +184,9 @@ def measure_ranks(args: argparse.Namespace, folder: Path) -> list[str]:
                                 and r["ranks"] == 2)
         n = next(r["n"] for r in rows if r["load"] == load)
         table.append([load, n, f"{one:.1f}", f"{two:.1f}", f"{one / two:.2f}"])
-    return [f"# Two ranks against one, 4 m x 4 m floor ({args.layers} layers of "
-            f"{args.settle:g} s, median of {args.repeats})", "",
+    layers = rows[0]["layers"]
+    return [f"# Two ranks against one, 4 m x 4 m floor (H_d = {0.045 * args.layers:g} m: "
+            f"{layers} layers of {args.settle:g} s; median of {args.repeats})", "",
             markdown_table(["load", "N", "1 rank s", "2 ranks s", "speed-up"], table)]
 
 

@@ -20,9 +20,9 @@ import numpy as np
 
 import pypack
 from pypack.analysis.density import max_height
-from pypack.native.rsa import layer_target
+from pypack.export.deck import layer_count as deck_layer_count
 from pypack.packing.generate import bed_height, default_max_layers
-from pypack.packing.layers import LayerPlacer
+from pypack.peer.law import box_top
 from pypack.scene.physics import time_step
 
 
@@ -47,13 +47,11 @@ def load_lammps() -> type:
 
 
 def layer_count(scene: pypack.Scene) -> int:
-    """Spheres in one layer, as pypack's RSA counts them: radii are drawn until their
-    volume reaches layers.density times the slab's volume, the last one passing it
-    (:meth:`pypack.packing.layers.LayerPlacer.draw`; one radius, so no randomness)."""
+    """Spheres in one layer, as pypack's RSA counts them for one radius
+    (:func:`pypack.export.deck.layer_count`)."""
     if scene.particles.distribution != "congruent":
         raise SystemExit("the LAMMPS driver places one radius only (congruent)")
-    target = layer_target(scene, 0.0, scene.layers.thickness)
-    return int(LayerPlacer(scene, np.random.SeedSequence(0)).draw(target).size)
+    return deck_layer_count(scene)
 
 
 def lammps_seed(seed: int, layer: int) -> int:
@@ -78,11 +76,6 @@ class LammpsPack:
     heights: list[float]         #: bed height by layers.stop after each layer, m
     insert_s: float              #: wall time inside create_atoms, s
     version: int                 #: LAMMPS version (yyyymmdd)
-
-
-def box_top(scene: pypack.Scene) -> float:
-    """Top of LAMMPS's (fixed) box: the last slab starts below H_d + a few h0."""
-    return scene.domain.height + 4.0 * scene.layers.thickness
 
 
 def setup_commands(scene: pypack.Scene, law: dict[str, str]) -> list[str]:
