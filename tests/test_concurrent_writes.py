@@ -300,6 +300,30 @@ def test_a_lock_of_a_reused_pid_is_taken_over(tmp_path: Path) -> None:
     assert f"pid {os.getpid()} " in messages[0] and not lock_path(out).exists()
 
 
+def test_a_lock_of_a_killed_writer_not_yet_reaped_is_taken_over(tmp_path: Path) -> None:
+    """A writer killed while its parent has not yet reaped it (a zombie, as the ranks of
+    an ``mpiexec`` that died are for a moment) holds nothing: its lock is taken over."""
+    import psutil
+
+    out = tmp_path / "out.nc"
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    deadline = time.monotonic() + 30.0
+    while psutil.Process(child.pid).status() != psutil.STATUS_ZOMBIE:    # not reaped
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    try:
+        lock_path(out).write_text(json.dumps({
+            "command": "pypack pack", "pid": child.pid, "host": socket.gethostname(),
+            "create_time": psutil.Process(child.pid).create_time(),
+            "started": "2026-01-01T00:00:00Z"}))
+        messages: list[str] = []
+        with OutputLock(out, messages.append):
+            pass
+        assert len(messages) == 1 and "took over the lock" in messages[0]
+    finally:
+        child.wait()
+
+
 # ------------------------------------------------------ two `pypack pack -o` at once
 
 WIRED = "OutputLock" in inspect.getsource(pypack.cli)

@@ -43,10 +43,13 @@ def lock_path(out: str | os.PathLike[str]) -> Path:
 
 def holder_alive(holder: dict[str, Any]) -> bool:
     """Whether the process recorded in a lock of this host still runs and is the one that
-    took it (same pid and creation time, so a reused pid does not count)."""
+    took it (same pid and creation time, so a reused pid does not count). A zombie (a
+    killed writer its parent has not reaped yet, as when ``mpiexec`` dies with its
+    ranks) runs no more."""
     try:
         proc = psutil.Process(int(holder["pid"]))
-        return abs(proc.create_time() - float(holder.get("create_time", 0.0))) < 1.0
+        same = abs(proc.create_time() - float(holder.get("create_time", 0.0))) < 1.0
+        return same and proc.status() != psutil.STATUS_ZOMBIE
     except (psutil.Error, KeyError, TypeError, ValueError):
         return False
 
