@@ -10,7 +10,7 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import ParameterError
-from ..peer.law import SLIDING_MULTIPLIER, granular_model, lammps_wall_young
+from ..peer.law import SLIDING_MULTIPLIER, granular_model, lammps_wall_young, wall_and_force_commands
 from .common import PathLike, beside, description, load, write_text
 from .lammps_data import write_lammps_data
 from .settings import RunValues, Sourced, header, run_values
@@ -70,7 +70,6 @@ def lammps_input(pack: Any, data_name: str, *, law: str = "mindlin",
     values = run_values(pack, duration)
     dom = pack.scene.domain
     dim = dom.dimension
-    vert = "z" if dim == 3 else "y"
     wall_young = Sourced(lammps_wall_young(values.wall_modulus.value, values.poisson.value),
                          "2 (1 - nu^2) E*_wall: LAMMPS's wall modulus is E / (2 (1 - nu^2))")
     material = pack.scene.material
@@ -127,30 +126,9 @@ def lammps_input(pack: Any, data_name: str, *, law: str = "mindlin",
         "pair_style      granular",
         f"pair_coeff      * * {pair}",
     ]
-    if dom.cylinder:
-        lines += [f"region          container cylinder z 0.0 0.0 {float(dom.radius)!r} 0.0 "
-                  "INF side in units box open 1 open 2",
-                  f"fix             side all wall/gran/region granular {wall} region "
-                  "container"]
-    elif not dom.periodic:
-        lines.append(f"fix             wallx all wall/gran granular {wall} xplane 0.0 "
-                     f"{dom.lateral[0]!r}")
-        if dim == 3:
-            lines.append(f"fix             wally all wall/gran granular {wall} yplane 0.0 "
-                         f"{dom.lateral[1]!r}")
-    lines.append(f"fix             floor all wall/gran granular {wall} {vert}plane 0.0 NULL")
-    lines.append(f"fix             integrate all {'nve/sphere' if values.rotations else 'nve'}")
-    if dim == 2:
-        lines.append("fix             plane all enforce2d")
-    down = "0 0 -1" if dim == 3 else "0 -1 0"
-    lines.append(f"fix             gravity all gravity {values.gravity.value!r} vector {down}")
-    if values.drag.value > 0.0:
-        lines.append(f"fix             drag all viscous {values.drag.value!r}")
-        push = [values.drag.value * v for v in values.fluid_velocity] + [0.0] * (3 - dim)
-        if any(push):
-            lines.append("fix             stream all addforce "
-                         + " ".join(repr(p) for p in push[:3])
-                         + "   # c_fluid v_fluid (forces.fluid_velocity)")
+    for command in wall_and_force_commands(pack.scene, wall):
+        word, _, rest = command.partition(" ")
+        lines.append(f"{word:<15} {rest}")
     lines += [
         f"timestep        {values.dt.value!r}",
         f"variable        duration index {values.duration.value!r}",

@@ -155,7 +155,7 @@ def setup_commands(scene: Any) -> list[str]:
     drag, integrator and step. 2D runs in LAMMPS's ``dimension 2`` with y vertical and
     spheres' masses and inertia, as pypack's 2D (docs/model.md §2). The processor grid
     splits the floor, never the height (``processors * * 1``)."""
-    dom, f, dyn = scene.domain, scene.forces, scene.dynamics
+    dom, dyn = scene.domain, scene.dynamics
     dim = dom.dimension
     r_max = float(scene.particles.r_max)
     if dom.cylinder:
@@ -181,7 +181,19 @@ def setup_commands(scene: Any) -> list[str]:
         "pair_style granular",
         f"pair_coeff * * {pair}",
     ]
+    lines += wall_and_force_commands(scene, wall)
+    lines += [f"timestep {time_step(scene)!r}", "thermo_style custom step atoms ke",
+              "thermo 0"]
+    return lines
+
+
+def wall_and_force_commands(scene: Any, wall: str) -> list[str]:
+    """The container's walls and floor (``wall``: their contact words), the integrator,
+    gravity and drag (eq. 4) of the scene, as LAMMPS commands."""
+    dom, f = scene.domain, scene.forces
+    dim = dom.dimension
     vert = "z" if dim == 3 else "y"
+    lines = []
     if dom.cylinder:
         lines += [f"region container cylinder z 0.0 0.0 {float(dom.radius)!r} 0.0 INF "
                   "side in units box open 1 open 2",
@@ -193,7 +205,7 @@ def setup_commands(scene: Any) -> list[str]:
             lines.append(f"fix wally all wall/gran granular {wall} yplane 0.0 "
                          f"{dom.lateral[1]!r}")
     lines.append(f"fix floor all wall/gran granular {wall} {vert}plane 0.0 NULL")
-    lines.append(f"fix integrate all {'nve/sphere' if dyn.rotations else 'nve'}")
+    lines.append(f"fix integrate all {'nve/sphere' if scene.dynamics.rotations else 'nve'}")
     if dim == 2:
         lines.append("fix plane all enforce2d")
     down = "0 0 -1" if dim == 3 else "0 -1 0"
@@ -203,6 +215,4 @@ def setup_commands(scene: Any) -> list[str]:
         push = [float(f.drag) * v for v in f.fluid_velocity] + [0.0] * (3 - dim)
         if any(push):       # c_fluid v_fluid: with fix viscous, -c (v - v_fluid) (eq. 4)
             lines.append("fix stream all addforce " + " ".join(repr(p) for p in push[:3]))
-    lines += [f"timestep {time_step(scene)!r}", "thermo_style custom step atoms ke",
-              "thermo 0"]
     return lines
