@@ -129,15 +129,15 @@ def _run_pack(args: argparse.Namespace, scene: Any) -> int:
         args.threads = resolve_threads("auto")
         _say(args, f"threads: auto -> {args.threads} (the cores free now)")
     est = estimate(scene, args.threads)
-    if args.engine == "lammps":      # LAMMPS's speed is not this build's: no estimate
+    if args.engine == "lammps":      # LAMMPS's speed is not this build's: no time estimate
         _say(args, f"about {est.n_particles} particles, {est.n_layers} layers; settled by LAMMPS")
-    elif needs_speed([est]):            # measured once per build, then stored
-        est = estimate(scene, args.threads,
-                       speed=measured_speed(scene.domain.dimension, args.threads))
-    _say(args, str(est))
-    _say(args, detail=True, text=f"  from {est.speed / 1e6:.2f} M particle-steps/s ("
-            f"{'measured' if est.speed_measured else 'nominal'}), dt = {est.dt:.3g} s")
-    if args.engine == "fortran":
+    else:
+        if needs_speed([est]):            # measured once per build, then stored
+            est = estimate(scene, args.threads,
+                           speed=measured_speed(scene.domain.dimension, args.threads))
+        _say(args, str(est))
+        _say(args, detail=True, text=f"  from {est.speed / 1e6:.2f} M particle-steps/s ("
+                f"{'measured' if est.speed_measured else 'nominal'}), dt = {est.dt:.3g} s")
         check_cost(est, yes=args.yes)
     pack = generate(scene, seed=args.seed, threads=args.threads, cost=est, engine=args.engine,
                     progress=not (args.quiet or args.verbose),   # verbose: a line per stage

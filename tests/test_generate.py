@@ -194,3 +194,18 @@ def test_the_layer_that_completes_the_bed_settles_for_final_settle_time():
     first = steps.index(5000)
     np.testing.assert_array_equal(plain.layers["height"][:first],
                                   longer.layers["height"][:first])
+
+
+def test_the_unsettled_warning_points_at_the_caller() -> None:
+    """The warning names the line that called generate(), not pypack's own."""
+    import warnings
+
+    scene = pypack.Scene.from_dict({
+        "domain": {"dimension": 3, "length": 0.2, "width": 0.2, "height": 0.05},
+        "particles": {"radius": 0.01}, "layers": {"thickness": 0.06, "density": 0.25},
+        "dynamics": {"settle_time": 0.01}})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        pypack.generate(scene, 1)
+    unsettled = [w for w in caught if issubclass(w.category, pypack.UnsettledPackWarning)]
+    assert unsettled and all(w.filename == __file__ for w in unsettled)

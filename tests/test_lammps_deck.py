@@ -110,6 +110,11 @@ def test_the_deck_command_checks_its_output(tmp_path: Path) -> None:
     assert out.returncode == 2 and "a LAMMPS input" in out.stderr
     out = cli("deck", "scene.toml", "-o", "in.pack", "--seed", "-1", cwd=tmp_path)
     assert out.returncode == 2
+    out = cli("deck", "scene.toml", "-o", "in.pack", "--seed", str(2**31), cwd=tmp_path)
+    assert out.returncode == 2 and "a deck's seed must be in [0," in out.stderr
+    for name in ("my pack.dump", "pack$.dump", 'a"b'):
+        out = cli("deck", "scene.toml", "-o", "in.pack", "--dump", name, cwd=tmp_path)
+        assert out.returncode == 2 and "--dump" in out.stderr, out.stderr
     assert not (tmp_path / "in.pack").exists() and not (tmp_path / "in.nc").exists()
 
 

@@ -128,6 +128,7 @@ def test_the_engine_builds_a_checked_pack_on_one_rank(tmp_path: Path) -> None:
     out = run_cli(["pack", str(scene_path), "--engine", "lammps", "--seed", "3", "-o",
                    str(tmp_path / "p.nc")])
     assert out.returncode == 0, out.stderr
+    assert "settled by LAMMPS" in out.stdout and "estimate:" not in out.stdout
     pack, attrs = _read(tmp_path / "p.nc")
     assert attrs["engine"] == "lammps" and pack.info["engine"] == "lammps"
     assert pack.info["ranks"] == 1 and pack.info["threads"] == 1

@@ -14,6 +14,7 @@ line per layer (``<dump>.layers``).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,9 @@ from ..packing.layers import LayerPlacer
 from ..peer.law import refuse_unsupported, setup_commands
 from ..scene.physics import time_step
 from .common import PathLike, write_text
+
+#: Largest seed LAMMPS's random number generators take (a positive 31-bit integer).
+MAX_LAMMPS_SEED = 2**31 - 2
 
 #: The columns of the deck's final dump (``pypack import`` reads them).
 DUMP_COLUMNS = "id type radius x y z vx vy vz omegax omegay omegaz i_layer"
@@ -99,6 +103,13 @@ def lammps_deck(scene: Any, seed: int = 0, dump: str = "pack.dump") -> str:
         lacks (:func:`pypack.peer.law.refuse_unsupported`).
     """
     _check(scene)
+    largest = MAX_LAMMPS_SEED - default_max_layers(scene)
+    if not 0 <= int(seed) <= largest:
+        raise ParameterError(f"--seed = {seed}: a deck's seed must be in [0, {largest}] "
+                             "(LAMMPS seeds are 31-bit; layer k inserts with seed + k)")
+    if not re.fullmatch(r"[A-Za-z0-9._+/-]+", dump):
+        raise ParameterError(f"--dump = {dump!r}: the dump's name must be a path of "
+                             "letters, digits and . _ + - / (no spaces, quotes or $)")
     dom, lay, dyn = scene.domain, scene.layers, scene.dynamics
     dim = dom.dimension
     r = float(scene.particles.radius)

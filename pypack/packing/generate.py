@@ -398,7 +398,7 @@ def _generate(scene: Scene, seed: int | np.random.SeedSequence, progress: bool,
             f"{ke_ratio:.3g} N m g d (settled: < {SETTLED_ENERGY}), {contacts:.2f} contacts "
             f"per particle (settled: >= {SETTLED_CONTACTS}); check dynamics.settle_time, "
             "the damping, the drag and the near-field force", UnsettledPackWarning,
-            stacklevel=2)
+            stacklevel=3)     # the caller of generate()
     seed_int = int(seed.entropy) if isinstance(seed, np.random.SeedSequence) else int(seed)
     spawn_key = list(seed.spawn_key) if isinstance(seed, np.random.SeedSequence) else []
     info_out = PackInfo(
