@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from export_clients import lammps_env, lammps_exe
+from test_cf import compliance
 
 import pypack
 from pypack.errors import ParameterError
@@ -143,6 +144,8 @@ def test_a_pack_comes_back_from_its_dump_unchanged(tmp_path: Path, where: str) -
     np.testing.assert_array_equal(back.layer, pack.layer)
     assert back.phi == pack.phi and back.info["height"] == pack.info["height"]
     np.testing.assert_array_equal(back.layers["added"], pack.layers["added"])
+    if where == "box":        # its unrecorded layer values (NaN) keep the file CF-clean
+        assert compliance(tmp_path / "b.nc") == ([], [])
 
 
 def test_an_import_names_what_is_missing(tmp_path: Path) -> None:
