@@ -219,12 +219,17 @@ def test_fifty_timed_interrupts_of_the_combine(finished_study):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_during_start_up_prints_one_line(tmp_path, sig):
     """Ctrl-C or SIGTERM while the command starts and plans (importing, reading the
-    study): one line, exit 128 + the signal, no traceback."""
+    study): one line, exit 128 + the signal, no traceback. A signal that a loaded
+    machine delays past the start-up reaches the running study instead, which has its
+    own test; the earliest signal (0.15 s, well inside the imports) must land in the
+    start-up."""
     # a pack that outlasts the latest signal (1.2 s), so that no finished pack speaks first
     study = write_study(tmp_path, packs=1, height=0.03, settle=2.0)
     rng = random.Random(int(sig))
-    for delay in [rng.uniform(0.15, 1.2)]:
-        proc = subprocess.Popen(cli("study", str(study), "-o", str(tmp_path / "s.nc")),
+    in_start_up = 0
+    for i, delay in enumerate([0.15, rng.uniform(0.15, 1.2)]):
+        out = tmp_path / f"s{i}.nc"
+        proc = subprocess.Popen(cli("study", str(study), "-o", str(out)),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                                 preexec_fn=default_signals)
         time.sleep(delay)
@@ -234,9 +239,13 @@ def test_a_signal_during_start_up_prints_one_line(tmp_path, sig):
             continue
         assert proc.returncode == 128 + sig, err
         assert "Traceback" not in err, err
+        if "stage boundary" in err:           # the running study's handler took it
+            continue
+        in_start_up += 1
         assert len(lines_of(err)) == 1, err
         assert lines_of(err)[0].startswith("pypack: interrupted"), err
-        assert not (tmp_path / "s.nc.lock").exists()
+        assert not out.with_name(out.name + ".lock").exists()
+    assert in_start_up >= 1
 
 
 def test_an_import_broken_by_the_interrupt_is_reported_as_the_interrupt(tmp_path, monkeypatch,
