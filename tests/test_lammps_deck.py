@@ -176,6 +176,17 @@ def test_an_import_names_what_is_missing(tmp_path: Path) -> None:
         pack_from_dump(tmp_path / "flat.dump", scene)
 
 
+def test_an_import_of_an_unfinished_run_warns(tmp_path: Path) -> None:
+    scene = pypack.Scene.from_dict(BOX)
+    pack = pypack.generate(scene, 2)
+    pack.to_netcdf(tmp_path / "a.nc")
+    assert cli("export", "a.nc", "--format", "dump", "-o", "a.dump",
+               cwd=tmp_path).returncode == 0
+    taller = scene.replace(**{"domain.height": 0.5})
+    with pytest.warns(pypack.UnsettledPackWarning, match="below domain.height = 0.5 m"):
+        pack_from_dump(tmp_path / "a.dump", taller)
+
+
 def test_an_import_keeps_no_file_of_a_failed_read(tmp_path: Path) -> None:
     (tmp_path / "empty.dump").write_text("")
     out = cli("import", "empty.dump", "--scene", "nowhere.toml", "-o", "e.nc", cwd=tmp_path)

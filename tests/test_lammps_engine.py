@@ -110,6 +110,44 @@ def test_a_column_at_rest_has_hertz_static_overlaps(where: str) -> None:
                                rtol=1e-5)
 
 
+@needs_lammps
+def test_a_sphere_held_by_mindlin_friction_on_the_floor_has_the_no_slip_displacement() -> None:
+    """A sphere on the floor, spins off, pushed sideways by the fluid drag c v_fluid
+    (eq. 4) below mu F_n: LAMMPS's Mindlin wall spring holds it at the no-slip
+    displacement F / (8 G* a), a = sqrt(r delta_n), with pypack's wall G*:
+    1/G* = (2 - nu)/G + (2 - nu_w)/G_w (docs/model.md §2), here with a wall Poisson
+    ratio far from the particle's, where LAMMPS's own wall G* would be 16 % off."""
+    from pypack.peer.stages import LammpsStages, write_layer
+
+    scene = pypack.Scene.from_dict({
+        "domain": {"dimension": 3, "length": 0.1, "width": 0.1, "height": 0.05},
+        "particles": {"radius": 0.01, "density": 2500.0},
+        "material": {"young": 2.0e7, "poisson": 0.45, "wall_young": 2.0e7,
+                     "wall_poisson": 0.0, "damping": 0.3, "tangential": "mindlin"},
+        "forces": {"drag": 0.005, "fluid_velocity": [0.01, 0.0, 0.0]},
+        "dynamics": {"rotations": False, "dt": "auto"}})
+    mat, r = scene.material, scene.particles.radius
+    weight = float(masses(np.array([r]), scene.particles.density)[0]) * scene.forces.gravity
+    e_wall = effective_modulus(mat.young, mat.poisson, mat.wall_young, mat.wall_poisson)
+    delta_n = (3.0 * weight / (4.0 * e_wall * math.sqrt(r))) ** (2.0 / 3.0)
+    g, g_wall = mat.young / (2 * (1 + mat.poisson)), mat.wall_young / (2 * (1 + mat.wall_poisson))
+    g_star = 1.0 / ((2 - mat.poisson) / g + (2 - mat.wall_poisson) / g_wall)
+    push = scene.forces.drag * scene.forces.fluid_velocity[0]
+    assert push < mat.friction * weight                      # it sticks
+    stages = LammpsStages(scene)
+    try:
+        path = Path(os.environ.get("TMPDIR", "/tmp")) / f"pypack-mindlin-{os.getpid()}.data"
+        write_layer(str(path), np.array([[0.05, 0.05, r]]), np.array([r]), scene)
+        out = stages.settle(str(path), 1, 3.0)
+        path.unlink()
+    finally:
+        stages.close()
+    shift = out.positions[0, 0] - 0.05
+    np.testing.assert_allclose(r - out.positions[0, 2], delta_n, rtol=1e-5)
+    np.testing.assert_allclose(shift, push / (8.0 * g_star * math.sqrt(r * delta_n)),
+                               rtol=1e-4)
+
+
 # ------------------------------------------------------------------------ whole packs
 
 def _read(path: Path) -> tuple[pypack.Pack, dict]:
@@ -175,6 +213,8 @@ def test_two_ranks_under_mpiexec_build_the_same_kind_of_pack(tmp_path: Path) -> 
     pack, attrs = _read(tmp_path / "p2.nc")
     assert attrs["engine"] == "lammps" and pack.info["ranks"] == 2
     assert check_pack(pack, phi_range=(0.45, 0.64)).problems == ()
+    one_rank = pypack.generate(small(), 3, engine="lammps")
+    assert pack.layers["added"][0] == one_rank.layers["added"][0] == 144
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p2.nc", "scene.toml"]
 
 
@@ -247,6 +287,7 @@ def test_a_hangup_of_mpiexec_loses_no_data_and_the_next_run_goes_on(tmp_path: Pa
     with it: no pack file and no rank left; the lock it leaves is taken over by the next
     run, which writes its pack."""
     proc, scene_path = _start_long_run(tmp_path)
+    rank0 = json.loads((tmp_path / "p.nc.lock").read_text())["pid"]
     os.kill(proc.pid, signal.SIGHUP)
     _finish(proc, scene_path)
     assert proc.returncode in (-signal.SIGHUP, 128 + signal.SIGHUP)
@@ -257,6 +298,88 @@ def test_a_hangup_of_mpiexec_loses_no_data_and_the_next_run_goes_on(tmp_path: Pa
                    str(tmp_path / "p.nc")], ranks=2)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "p.nc").is_file()
+    import tempfile
+
+    from pypack.peer.stages import FOLDER_PREFIX
+
+    left = list(Path(tempfile.gettempdir()).glob(f"{FOLDER_PREFIX}{rank0}-*"))
+    assert left == [], "the killed run's layer folder was not removed"
+
+
+#: A bed whose stages take seconds on two ranks (2292 spheres a layer, 1 s of settling).
+WIDE = {"domain.length": 0.8, "domain.width": 0.8, "domain.height": 1.0}
+
+
+@needs_ranks
+def test_a_stop_signal_to_rank_0_alone_ends_a_long_stage_within_a_chunk(
+        tmp_path: Path) -> None:
+    """SIGTERM to rank 0 only, in the middle of a stage of several seconds: the stage
+    ends after its current chunk (about 0.5 s), every rank leaves the protocol together,
+    and the run exits 143 with one line, no file, no rank left."""
+    scene_path = tmp_path / "wide.toml"
+    scene_path.write_text(small(**WIDE).to_toml())
+    out = tmp_path / "p.nc"
+    proc = subprocess.Popen([MPIEXEC or "mpiexec", "-n", "2", sys.executable, "-m", "pypack",
+                             "pack", str(scene_path), "--engine", "lammps", "-v", "-o",
+                             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:                  # the first stage has ended
+            if line.startswith("layer 1:"):
+                break
+        time.sleep(1.0)                           # inside the second stage
+        rank0 = json.loads((tmp_path / "p.nc.lock").read_text())["pid"]
+        t0 = time.monotonic()
+        os.kill(rank0, signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert err.strip().splitlines()[-1] == "pypack: interrupted by SIGTERM; nothing was written"
+    assert took < 5.0, took
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["wide.toml"]
+    left = subprocess.run(["pgrep", "-f", str(scene_path)], capture_output=True, text=True)
+    assert left.stdout.strip() == ""
+
+
+@needs_ranks
+def test_an_interrupt_of_rank_0_mid_stage_ends_every_rank_of_an_api_run(
+        tmp_path: Path) -> None:
+    """From Python under mpiexec, Ctrl-C's KeyboardInterrupt on rank 0 in the middle of
+    a stage: rank 0 raises it once every rank has left the stage, and every rank
+    returns (no rank waits in a collective call for ever)."""
+    (tmp_path / "wide.toml").write_text(small(**WIDE).to_toml())
+    script = tmp_path / "run.py"
+    script.write_text(
+        "import os, sys, pypack\n"
+        f"scene = pypack.Scene.from_toml({str(tmp_path / 'wide.toml')!r})\n"
+        "def hook(stage):\n"
+        "    print('stage', stage.stage, os.getpid(), flush=True)\n"
+        "try:\n"
+        "    pack = pypack.generate(scene, 1, engine='lammps', on_stage=hook)\n"
+        "except KeyboardInterrupt:\n"
+        "    print('rank 0 interrupted', flush=True)\n"
+        "else:\n"
+        "    print('returned', pack, flush=True)\n")
+    proc = subprocess.Popen([MPIEXEC or "mpiexec", "-n", "2", sys.executable, str(script)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        assert proc.stdout is not None
+        rank0 = int(proc.stdout.readline().split()[2])     # after the first stage
+        time.sleep(1.0)
+        os.kill(rank0, signal.SIGINT)
+        rest, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert "rank 0 interrupted" in rest and "returned None" in rest, rest
 
 
 # ----------------------------------------------------------------------- refusals

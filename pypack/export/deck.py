@@ -177,7 +177,10 @@ def lammps_deck(scene: Any, seed: int = 0, dump: str = "pack.dump") -> str:
             f'if              "$(v_height) >= {float(dom.height)!r}" then "jump SELF done"',
             "next            k",
             "jump            SELF layer",
-            "label           done"]
+            "label           done",
+            f'if              "$(v_height) < {float(dom.height)!r}" then "print \'WARNING: '
+            f'the bed did not reach domain.height = {float(dom.height)!r} m in '
+            f'{default_max_layers(scene)} layers\'"']
     if extra:
         body.append(f"run             {extra} post no   # dynamics.final_settle_time")
     body += [f"write_dump      all custom ${{dump}} {DUMP_COLUMNS} modify sort id "

@@ -9,13 +9,14 @@ writes it); the layer log from ``<dump>.layers`` where the deck wrote one.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._version import __version__
-from ..errors import ParameterError
+from ..errors import ParameterError, UnsettledPackWarning
 from ..formats import cause
 from ..packing.generate import SETTLED_CONTACTS, SETTLED_ENERGY, bed_height, settling_state
 from ..packing.records import Pack, PackInfo
@@ -148,9 +149,14 @@ def pack_from_dump(path: PathLike, scene: Scene | PathLike | None = None) -> Pac
         omega2 = np.sum(np.reshape(spins, (radii.size, -1)) ** 2, axis=1)
         energy += 0.5 * float(np.sum(0.4 * m * radii**2 * omega2))
     ke_ratio, contacts = settling_state(positions, radii, energy, scene)
+    height = bed_height(positions, radii, scene)
+    if height < scene.domain.height:
+        warnings.warn(f"{path.name}: the bed height {height:.4g} m is below domain.height = "
+                      f"{scene.domain.height:g} m: the run stopped before the pack was "
+                      "finished", UnsettledPackWarning, stacklevel=2)
     info = PackInfo(
         n_particles=int(radii.size), n_layers=int(layers["added"].size),
-        height=bed_height(positions, radii, scene), height_max=max_height(positions, radii),
+        height=height, height_max=max_height(positions, radii),
         kinetic_energy=energy, version=__version__, stop=scene.layers.stop,
         settled=bool(ke_ratio < SETTLED_ENERGY and contacts >= SETTLED_CONTACTS),
         ke_ratio=ke_ratio, contacts_per_particle=contacts, engine="lammps",

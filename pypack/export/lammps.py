@@ -10,7 +10,7 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import ParameterError
-from ..peer.law import SLIDING_MULTIPLIER, granular_model, lammps_wall_young, wall_and_force_commands
+from ..peer.law import SLIDING_MULTIPLIER, contact_models, lammps_wall_young, wall_and_force_commands
 from .common import PathLike, beside, description, load, write_text
 from .lammps_data import write_lammps_data
 from .settings import RunValues, Sourced, header, run_values
@@ -37,14 +37,14 @@ def check_law(law: str) -> None:
         raise ParameterError(f"--law must be one of {', '.join(LAWS)}, got {law!r}")
 
 
-def _granular(values: RunValues, young: float, mu: float, law: str, material: Any) -> str:
-    """The ``pair_coeff`` / ``wall/gran granular`` model words of one contact kind, the
-    LAMMPS engine's (:func:`pypack.peer.law.granular_model`) with the export's law."""
-    if law == "sliding" and mu > 0.0 and values.restitution.value == 1.0:
+def _check_sliding(values: RunValues, law: str) -> None:
+    """Refuse the sliding law without normal damping: LAMMPS's linear_nohistory friction
+    is a multiple of it."""
+    frictional = values.friction.value > 0.0 or values.wall_friction.value > 0.0
+    if law == "sliding" and frictional and values.restitution.value == 1.0:
         raise ParameterError("--law sliding needs material.damping > 0: LAMMPS's "
                              "linear_nohistory friction is a multiple of the normal "
                              "damping; use --law mindlin")
-    return granular_model(material, young, mu, law)
 
 
 def lammps_input(pack: Any, data_name: str, *, law: str = "mindlin",
@@ -73,8 +73,8 @@ def lammps_input(pack: Any, data_name: str, *, law: str = "mindlin",
     wall_young = Sourced(lammps_wall_young(values.wall_modulus.value, values.poisson.value),
                          "2 (1 - nu^2) E*_wall: LAMMPS's wall modulus is E / (2 (1 - nu^2))")
     material = pack.scene.material
-    pair = _granular(values, values.young.value, values.friction.value, law, material)
-    wall = _granular(values, wall_young.value, values.wall_friction.value, law, material)
+    _check_sliding(values, law)
+    pair, wall = contact_models(pack.scene, law)     # the LAMMPS engine's words
     if dom.cylinder:
         where, boundary = f"cylinder R = {dom.radius!r} m, floor z = 0", "f f m"
     elif dom.periodic:

@@ -65,18 +65,22 @@ def lammps_wall_young(e_star: float, poisson: float) -> float:
     return 2.0 * (1.0 - poisson * poisson) * e_star
 
 
-def granular_model(material: Any, young: float, mu: float, tangential: str) -> str:
+def granular_model(material: Any, young: float, mu: float, tangential: str,
+                   shear_stiffness: float | None = None) -> str:
     """The ``pair_coeff`` / ``wall/gran granular`` words of one contact kind: Hertz with
     the damping of eq. 10 as ``coeff_restitution``, the tangential law ``tangential``
     (``"sliding"``: the paper's; ``"mindlin"``: with the scene's x_gamma,t), the scene's
-    sds rolling (``material.rolling``) and ``limit_damping`` (F_n >= 0, as pypack)."""
+    sds rolling (``material.rolling``) and ``limit_damping`` (F_n >= 0, as pypack).
+    ``shear_stiffness``: Mindlin's k_t / a = 8 G*, Pa (None: LAMMPS's own from E and nu,
+    which is pypack's for two particles of one material, docs/model.md §2)."""
     e, nu = restitution_coefficient(float(material.damping)), float(material.poisson)
     rolling = ""
     if material.rolling == "sds":
         rolling = (f" rolling sds {material.rolling_stiffness!r} {material.rolling_damping!r} "
                    f"{material.rolling_friction!r}")
     if tangential == "mindlin":
-        words = f"tangential mindlin NULL {float(material.tangential_damping)!r} {mu!r}"
+        k_t = "NULL" if shear_stiffness is None else repr(float(shear_stiffness))
+        words = f"tangential mindlin {k_t} {float(material.tangential_damping)!r} {mu!r}"
     else:
         if mu > 0.0 and e == 1.0:
             raise ParameterError("material.damping = 0 with friction: LAMMPS's "
@@ -90,7 +94,10 @@ def granular_model(material: Any, young: float, mu: float, tangential: str) -> s
 
 def contact_models(scene: Any, tangential: str | None = None) -> tuple[str, str]:
     """(pair words, wall words) of the scene's law (:func:`granular_model`); the wall's
-    E is the one whose LAMMPS wall modulus is the scene's particle-wall E* (eq. 8)."""
+    E is the one whose LAMMPS wall modulus is the scene's particle-wall E* (eq. 8), and
+    its Mindlin stiffness is given as 8 G* of the particle and the wall, 1/G* = (2 - nu)/G
+    + (2 - nu_w)/G_w (docs/model.md §2): LAMMPS's own would take the particle's nu for
+    the wall."""
     mat = scene.material
     tangential = tangential or mat.tangential
     wall_e = mat.young if mat.wall_young is None else mat.wall_young
@@ -98,8 +105,11 @@ def contact_models(scene: Any, tangential: str | None = None) -> tuple[str, str]
     wall_mu = mat.friction if mat.wall_friction is None else mat.wall_friction
     e_star_wall = effective_modulus(mat.young, mat.poisson, wall_e, wall_nu)
     pair = granular_model(mat, float(mat.young), float(mat.friction), tangential)
+    shear, shear_wall = (mat.young / (2.0 * (1.0 + mat.poisson)),
+                         wall_e / (2.0 * (1.0 + wall_nu)))
+    g_star_wall = 1.0 / ((2.0 - mat.poisson) / shear + (2.0 - wall_nu) / shear_wall)
     wall = granular_model(mat, lammps_wall_young(e_star_wall, float(mat.poisson)),
-                          float(wall_mu), tangential)
+                          float(wall_mu), tangential, shear_stiffness=8.0 * g_star_wall)
     return pair, wall
 
 

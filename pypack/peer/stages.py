@@ -16,22 +16,34 @@ rank waits for ever.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
 import signal
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, PypackError, UnstableStepError
 from ..scene.physics import masses, time_step
-from .law import box_bounds, refuse_unsupported, setup_commands
+from .law import box_bounds, box_top, refuse_unsupported, setup_commands
 from .runtime import lammps_class, rank_of, size_of, world
 
 OPEN, ABORT, STAGE, END, EXIT = "open", "abort", "stage", "end", "exit"
+
+#: The signals that stop a run (the command line's, docs/studies.md).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: A stage runs in chunks of about this wall time, s, so a stop signal ends it soon.
+CHUNK_SECONDS = 0.5
+#: Steps of a stage's first chunk, and the fewest of any chunk.
+FIRST_CHUNK_STEPS, MIN_CHUNK_STEPS = 100, 10
+#: Name prefix of rank 0's folder of layer files (then its pid).
+FOLDER_PREFIX = "pypack-lammps-"
 
 #: LAMMPS's own output: none (pypack reports the run).
 _QUIET = ["-log", "none", "-screen", "none", "-nocite"]
@@ -63,8 +75,8 @@ class LammpsStages:
         self.lmp.commands_list(setup_commands(self.scene))
         self.dt = time_step(self.scene)
 
-    def settle(self, data_path: str | None, count: int,
-               duration: float) -> StageOutput | None:
+    def settle(self, data_path: str | None, count: int, duration: float,
+               stop_requested: Callable[[], bool] | None = None) -> StageOutput | None:
         """Add the ``count`` particles of the data file ``data_path`` (written by
         :func:`write_layer` on rank 0; None: none) at rest and settle the whole bed for
         ``duration``. Every rank calls this with the same arguments; rank 0 gets the
@@ -72,21 +84,34 @@ class LammpsStages:
 
         The particles come in by ``read_data ... add append``, which LAMMPS's rank 0
         reads: the library's ``create_atoms`` writes past the local atoms into the ghost
-        slots of the previous stage, and then overruns the atom map (a crash).
+        slots of the previous stage, and then overruns the atom map (a crash). The stage
+        runs in chunks of about :data:`CHUNK_SECONDS`; after each, rank 0 tells every rank
+        whether to go on, and stops early when ``stop_requested()`` (rank 0 only) says so,
+        so that a stop signal ends a long stage within a chunk, with every rank at the
+        same point of the protocol.
         """
-        scene, lmp = self.scene, self.lmp
+        scene = self.scene
         dim = scene.domain.dimension
-        if count:
-            lmp.command(f"read_data {data_path} add append")
-            if lmp.get_natoms() != self.count + count:
-                raise ParameterError(
-                    f"LAMMPS kept {lmp.get_natoms() - self.count} of the layer's {count} "
-                    "particles: a particle lies outside its box (domain, layers.thickness)")
-            self.count += count
+        self.add_layer(data_path, count)
         steps = max(1, round(duration / self.dt))
+        done, chunk, first = 0, min(steps, FIRST_CHUNK_STEPS), True
         t0 = time.perf_counter()
-        lmp.command(f"run {steps} post no")
+        while True:
+            self._run(f"run {chunk} {'' if first else 'pre no '}post no")
+            done, first = done + chunk, False
+            decision = None
+            if rank_of(self.comm) == 0:
+                stop = done >= steps or (stop_requested is not None and stop_requested())
+                rate = done / max(time.perf_counter() - t0, 1e-9)
+                decision = (stop, min(steps - done, max(MIN_CHUNK_STEPS,
+                                                        round(rate * CHUNK_SECONDS))))
+            if size_of(self.comm) > 1:
+                decision = self.comm.bcast(decision, root=0)
+            stop, chunk = decision
+            if stop:
+                break
         wall = time.perf_counter() - t0
+        steps = done
         bed = self._gather_bed()
         if bed is None:                 # a follower: rank 0 holds the bed
             return None
@@ -104,6 +129,30 @@ class LammpsStages:
                 "max_overlap": end_overlap(x, radii, scene), "dt": self.dt, "threads": 1,
                 "ranks": size_of(self.comm)}
         return StageOutput(x, v, spins, info)
+
+    def add_layer(self, data_path: str | None, count: int) -> None:
+        """Read the new layer's data file into LAMMPS (every rank; none for 0)."""
+        if not count:
+            return
+        self._run(f"read_data {data_path} add append")
+        if self.lmp.get_natoms() != self.count + count:
+            raise ParameterError(
+                f"LAMMPS kept {self.lmp.get_natoms() - self.count} of the layer's {count} "
+                f"particles: one lies outside its box, whose top is {box_top(self.scene):g} m "
+                "(domain.height + 4 layers.thickness)")
+        self.count += count
+
+    def _run(self, command: str) -> None:
+        """A LAMMPS command; its loss of atoms (through the box's top) in words."""
+        try:
+            self.lmp.command(command)
+        except Exception as exc:
+            if "Lost atoms" not in str(exc):
+                raise
+            raise PypackError(
+                f"LAMMPS lost particles through its box, whose top is "
+                f"{box_top(self.scene):g} m (domain.height + 4 layers.thickness): they "
+                "flew off; check dynamics.dt and material.damping") from exc
 
     def _gather_bed(self) -> dict[str, np.ndarray] | None:
         """Every rank's own atoms sent to rank 0 (one MPI gather; the other ranks get
@@ -131,6 +180,40 @@ class LammpsStages:
     def close(self) -> None:
         """End the LAMMPS run (every rank)."""
         self.lmp.close()
+
+
+@contextlib.contextmanager
+def deferred_stop_signals() -> Iterator[list[int]]:
+    """While the block runs, SIGINT, SIGTERM and SIGHUP are only recorded (in the list
+    it yields); after it, the first one is raised again, so that its own handler acts
+    then (in the main thread; elsewhere signals are not handled and nothing changes)."""
+    seen: list[int] = []
+    previous: dict[int, Any] = {}
+    try:
+        for sig in STOP_SIGNALS:
+            handler = signal.getsignal(sig)
+            if handler not in (signal.SIG_IGN, None):
+                previous[sig] = signal.signal(sig, lambda signum, frame: seen.append(signum))
+    except ValueError:              # not the main thread
+        pass
+    try:
+        yield seen
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if seen:
+            signal.raise_signal(seen[0])
+
+
+def remove_stale_folders() -> None:
+    """Remove the layer-file folders that engine runs killed before their clean-up left
+    in the temporary folder (their pid, in the name, runs no more)."""
+    import psutil
+
+    for folder in Path(tempfile.gettempdir()).glob(f"{FOLDER_PREFIX}*"):
+        pid = folder.name[len(FOLDER_PREFIX):].split("-", 1)[0]
+        if pid.isdigit() and not psutil.pid_exists(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 def write_layer(path: str, positions: np.ndarray, radii: np.ndarray, scene: Any) -> None:
@@ -194,7 +277,7 @@ class Leader:
     scene: Any
     comm: Any = None
     stages: LammpsStages | None = field(init=False, default=None)
-    folder: Any = field(init=False, default=None)      #: rank 0's layer files
+    folder: str | None = field(init=False, default=None)    #: rank 0's layer files
     layers: int = field(init=False, default=0)
     _closed: bool = field(init=False, default=False)
 
@@ -206,27 +289,45 @@ class Leader:
     def open(self) -> None:
         """Check the scene, then start the LAMMPS run on every rank."""
         refuse_unsupported(self.scene)
-        self.folder = tempfile.TemporaryDirectory(prefix="pypack-lammps-")
+        remove_stale_folders()
+        self.folder = tempfile.mkdtemp(prefix=f"{FOLDER_PREFIX}{os.getpid()}-")
         self._send((OPEN, self.scene.to_toml()))
         self.stages = LammpsStages(self.scene, self.comm)
 
     def settle(self, new_positions: np.ndarray, new_radii: np.ndarray,
                duration: float) -> StageOutput:
-        """Add the new particles and settle the bed on every rank."""
+        """Add the new particles and settle the bed on every rank. A stop signal during
+        the stage ends it after the current chunk, then acts as it would have (the
+        command line's KeyboardInterrupt) once every rank has left the stage.
+
+        Raises
+        ------
+        UnstableStepError
+            When an overlap at the stage's end passes ``dynamics.max_overlap``.
+        """
         if self.stages is None or self.folder is None:
             raise RuntimeError("the LAMMPS engine is not open")
         path = None
         if new_radii.size:
-            path = os.path.join(self.folder.name, f"layer{self.layers}.data")
+            path = os.path.join(self.folder, f"layer{self.layers}.data")
             write_layer(path, new_positions, new_radii, self.scene)
             self.layers += 1
         message = (STAGE, path, int(new_radii.size), float(duration))
-        self._send(message)
-        out = self.stages.settle(*message[1:])
-        if path is not None:
-            os.remove(path)
+        with deferred_stop_signals() as seen:
+            self._send(message)
+            try:
+                out = self.stages.settle(*message[1:], stop_requested=lambda: bool(seen))
+            finally:
+                if path is not None:
+                    os.remove(path)
         if out is None:
             raise RuntimeError("rank 0 got no bed from LAMMPS")
+        bound = float(self.scene.dynamics.max_overlap)
+        if out.info["max_overlap"] > bound:
+            raise UnstableStepError(
+                f"an overlap reached {out.info['max_overlap']:.3g} of the smaller radius at "
+                f"the end of a LAMMPS stage (bound dynamics.max_overlap = {bound:g}): use a "
+                f"smaller dynamics.dt (now {self.stages.dt:.3g} s) or allow more overlap")
         return out
 
     def close(self) -> None:
@@ -234,11 +335,15 @@ class Leader:
         if self._closed:
             return
         self._closed = True
-        self._send((END,) if self.stages is not None else (ABORT,))
-        if self.stages is not None:
-            self.stages.close()
-        if self.folder is not None:
-            self.folder.cleanup()
+        try:
+            self._send((END,) if self.stages is not None else (ABORT,))
+        finally:
+            try:
+                if self.stages is not None:
+                    self.stages.close()
+            finally:
+                if self.folder is not None:
+                    shutil.rmtree(self.folder, ignore_errors=True)
 
     def _send(self, message: tuple[Any, ...]) -> None:
         if size_of(self.comm) > 1:
@@ -292,7 +397,7 @@ def on_ranks(command: Callable[[], int]) -> int:
     its stages and ignore stop signals (rank 0 stops the run, then ends them)."""
     comm = world()
     if rank_of(comm) > 0:
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
         return follow(comm, "all")
     try:
