@@ -148,12 +148,17 @@ def test_a_pack_comes_back_from_its_dump_unchanged(tmp_path: Path, where: str) -
         assert compliance(tmp_path / "b.nc") == ([], [])
 
 
-def test_an_import_names_what_is_missing(tmp_path: Path) -> None:
+def exported_dump(folder: Path) -> pypack.Scene:
+    """A pack of BOX exported as ``folder/a.dump`` by the command line; its scene."""
     scene = pypack.Scene.from_dict(BOX)
-    pack = pypack.generate(scene, 2)
-    pack.to_netcdf(tmp_path / "a.nc")
+    pypack.generate(scene, 2).to_netcdf(folder / "a.nc")
     assert cli("export", "a.nc", "--format", "dump", "-o", "a.dump",
-               cwd=tmp_path).returncode == 0
+               cwd=folder).returncode == 0
+    return scene
+
+
+def test_an_import_names_what_is_missing(tmp_path: Path) -> None:
+    scene = exported_dump(tmp_path)
     out = cli("import", "a.dump", "-o", "b.nc", cwd=tmp_path)       # no scene anywhere
     assert out.returncode == 2 and "--scene" in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1
@@ -177,12 +182,7 @@ def test_an_import_names_what_is_missing(tmp_path: Path) -> None:
 
 
 def test_an_import_of_an_unfinished_run_warns(tmp_path: Path) -> None:
-    scene = pypack.Scene.from_dict(BOX)
-    pack = pypack.generate(scene, 2)
-    pack.to_netcdf(tmp_path / "a.nc")
-    assert cli("export", "a.nc", "--format", "dump", "-o", "a.dump",
-               cwd=tmp_path).returncode == 0
-    taller = scene.replace(**{"domain.height": 0.5})
+    taller = exported_dump(tmp_path).replace(**{"domain.height": 0.5})
     with pytest.warns(pypack.UnsettledPackWarning, match="below domain.height = 0.5 m"):
         pack_from_dump(tmp_path / "a.dump", taller)
 
