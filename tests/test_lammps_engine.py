@@ -293,6 +293,16 @@ def test_a_hangup_of_mpiexec_loses_no_data_and_the_next_run_goes_on(tmp_path: Pa
     assert proc.returncode in (-signal.SIGHUP, 128 + signal.SIGHUP)
     assert not (tmp_path / "p.nc").exists()
     assert set(p.name for p in tmp_path.iterdir()) <= {"long.toml", "p.nc.lock"}
+    import psutil
+
+    deadline = time.monotonic() + 10.0        # rank 0 has gone, or is a zombie
+    while psutil.pid_exists(rank0) and time.monotonic() < deadline:
+        try:
+            if psutil.Process(rank0).status() == psutil.STATUS_ZOMBIE:
+                break
+        except psutil.Error:
+            break
+        time.sleep(0.05)
     scene_path.write_text(small().to_toml())
     out = run_cli(["pack", str(scene_path), "--engine", "lammps", "-o",
                    str(tmp_path / "p.nc")], ranks=2)

@@ -207,12 +207,19 @@ def deferred_stop_signals() -> Iterator[list[int]]:
 
 def remove_stale_folders() -> None:
     """Remove the layer-file folders that engine runs killed before their clean-up left
-    in the temporary folder (their pid, in the name, runs no more)."""
+    in the temporary folder (their pid, in the name, runs no more: it is gone, or a
+    zombie its parent has not reaped yet)."""
     import psutil
+
+    def runs(pid: int) -> bool:
+        try:
+            return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+        except psutil.Error:
+            return False
 
     for folder in Path(tempfile.gettempdir()).glob(f"{FOLDER_PREFIX}*"):
         pid = folder.name[len(FOLDER_PREFIX):].split("-", 1)[0]
-        if pid.isdigit() and not psutil.pid_exists(int(pid)):
+        if pid.isdigit() and not runs(int(pid)):
             shutil.rmtree(folder, ignore_errors=True)
 
 
