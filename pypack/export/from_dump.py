@@ -8,7 +8,6 @@ writes it); the layer log from ``<dump>.layers`` where the deck wrote one.
 
 from __future__ import annotations
 
-import os
 import warnings
 from pathlib import Path
 from typing import Any
@@ -22,8 +21,7 @@ from ..packing.generate import SETTLED_CONTACTS, SETTLED_ENERGY, bed_height, set
 from ..packing.records import Pack, PackInfo
 from ..scene.container import Scene
 from ..scene.physics import masses
-
-PathLike = str | os.PathLike[str]
+from .common import PathLike
 
 
 def read_dump_frame(path: PathLike) -> tuple[int, dict[str, np.ndarray]]:

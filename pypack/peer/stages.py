@@ -126,8 +126,7 @@ class LammpsStages:
             energy += 0.5 * float(np.sum(0.4 * m * radii**2 * np.sum(omega**2, axis=1)))
         info = {"steps": steps, "particle_steps": steps * self.count, "wall_time_s": wall,
                 "rebuilds": -1, "kinetic_energy": np.array([energy]),
-                "max_overlap": end_overlap(x, radii, scene), "dt": self.dt, "threads": 1,
-                "ranks": size_of(self.comm)}
+                "max_overlap": end_overlap(x, radii, scene), "dt": self.dt, "threads": 1}
         return StageOutput(x, v, spins, info)
 
     def add_layer(self, data_path: str | None, count: int) -> None:
