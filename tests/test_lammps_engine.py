@@ -12,6 +12,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -357,24 +358,29 @@ def test_a_stop_signal_to_rank_0_alone_ends_a_long_stage_within_a_chunk(
 
 
 @needs_ranks
-def test_an_interrupt_of_rank_0_mid_stage_ends_every_rank_of_an_api_run(
-        tmp_path: Path) -> None:
-    """From Python under mpiexec, Ctrl-C's KeyboardInterrupt on rank 0 in the middle of
-    a stage: rank 0 raises it once every rank has left the stage, and every rank
-    returns (no rank waits in a collective call for ever)."""
+@pytest.mark.parametrize("group", [False, True], ids=["to-rank-0", "to-every-process"])
+def test_an_interrupt_mid_stage_ends_every_rank_of_an_api_run(tmp_path: Path,
+                                                              group: bool) -> None:
+    """From Python under mpiexec, Ctrl-C's KeyboardInterrupt in the middle of a stage,
+    on rank 0 alone or on every process (mpiexec passes it on to every rank as well):
+    rank 0 raises it once every rank has left the stage, a follower that got it raises
+    it when the pack has ended, and every rank returns (none waits in a collective call
+    for ever)."""
     (tmp_path / "wide.toml").write_text(small(**WIDE).to_toml())
     script = tmp_path / "run.py"
     script.write_text(
         "import os, sys, pypack\n"
+        "from pypack.peer.runtime import rank_of, world\n"
+        "rank = rank_of(world())\n"
         f"scene = pypack.Scene.from_toml({str(tmp_path / 'wide.toml')!r})\n"
         "def hook(stage):\n"
         "    print('stage', stage.stage, os.getpid(), flush=True)\n"
         "try:\n"
         "    pack = pypack.generate(scene, 1, engine='lammps', on_stage=hook)\n"
         "except KeyboardInterrupt:\n"
-        "    print('rank 0 interrupted', flush=True)\n"
+        "    print(f'rank {rank} interrupted', flush=True)\n"
         "else:\n"
-        "    print('returned', pack, flush=True)\n")
+        "    print(f'rank {rank} returned {pack}', flush=True)\n")
     proc = subprocess.Popen([MPIEXEC or "mpiexec", "-n", "2", sys.executable, str(script)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -382,14 +388,117 @@ def test_an_interrupt_of_rank_0_mid_stage_ends_every_rank_of_an_api_run(
         assert proc.stdout is not None
         rank0 = int(proc.stdout.readline().split()[2])     # after the first stage
         time.sleep(1.0)
-        os.kill(rank0, signal.SIGINT)
+        os.killpg(proc.pid, signal.SIGINT) if group else os.kill(rank0, signal.SIGINT)
         rest, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert proc.returncode == 0, err
-    assert "rank 0 interrupted" in rest and "returned None" in rest, rest
+    assert "rank 0 interrupted" in rest, rest
+    follower = "rank 1 interrupted" if group else "rank 1 returned None"
+    assert follower in rest, rest
+
+
+def _run_leader(tmp_path: Path, body: str, ranks: int = 2,
+                timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    """A script under ``mpiexec -n ranks`` whose rank 0 drives the engine's
+    :class:`~pypack.peer.stages.Leader` by hand (``leader`` open in ``body``) while the
+    other ranks follow."""
+    script = tmp_path / "leader.py"
+    script.write_text(
+        "import sys\nimport numpy as np\nimport pypack\n"
+        "from pypack.peer.runtime import rank_of, world\n"
+        "from pypack.peer.stages import Leader, follow\n"
+        "comm = world()\n"
+        f"scene = pypack.Scene.from_toml({str(tmp_path / 'scene.toml')!r})\n"
+        "if rank_of(comm) > 0:\n"
+        "    sys.exit(follow(comm, 'one'))\n"
+        "leader = Leader(scene, comm)\n"
+        "leader.open()\n"
+        "try:\n" + "".join(f"    {line}\n" for line in body.splitlines()) +
+        "finally:\n"
+        "    leader.close()\n")
+    return subprocess.run([MPIEXEC or "mpiexec", "-n", str(ranks), sys.executable,
+                           str(script)], capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+
+
+@needs_ranks
+def test_a_rank_whose_part_of_the_floor_is_empty_still_settles_and_gathers(
+        tmp_path: Path) -> None:
+    """Four spheres in one corner of the floor, two ranks (LAMMPS splits the floor in
+    halves, along x or y): one rank owns no atom, and the bed still comes back whole
+    to rank 0, each sphere resting on the floor (z = r up to its Hertz overlap)."""
+    (tmp_path / "scene.toml").write_text(small().to_toml())
+    out = _run_leader(tmp_path, (
+        "r = np.full(4, 0.01)\n"
+        "x = np.array([[0.015, 0.015, 0.01], [0.04, 0.015, 0.01], [0.015, 0.04, 0.01],\n"
+        "              [0.04, 0.04, 0.01]])\n"
+        "bed = leader.settle(x, r, 0.02)\n"
+        "print('bed', bed.positions.shape, float(np.max(np.abs(bed.positions[:, :2] -\n"
+        "      x[:, :2]))), float(np.max(np.abs(bed.positions[:, 2] - r))))"))
+    assert out.returncode == 0, out.stderr
+    line = next(t for t in out.stdout.splitlines() if t.startswith("bed"))
+    assert line.startswith("bed (4, 3)"), out.stdout
+    lateral, vertical = (float(v) for v in line.split()[-2:])
+    assert lateral < 1e-12, line              # apart, on a flat floor: no lateral force
+    # on the floor they settle from touching to the static Hertz overlap, with a bounce
+    # of about the same size: far below r / 100
+    assert vertical < 1e-2 * 0.01, line
+
+
+@needs_ranks
+def test_a_follower_that_cannot_start_lammps_ends_the_run_with_one_line(
+        tmp_path: Path) -> None:
+    """A node whose Python has no LAMMPS module (rank 1 here, through mpiexec's
+    per-executable environment): every rank learns it before LAMMPS starts, rank 0
+    says which rank and why in one line, and no rank is left waiting."""
+    fake = tmp_path / "site" / "lammps"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("raise ImportError('no LAMMPS here')\n")
+    scene_path = tmp_path / "scene.toml"
+    scene_path.write_text(small().to_toml())
+    command = [sys.executable, "-m", "pypack", "pack", str(scene_path), "--engine",
+               "lammps", "-o", str(tmp_path / "p.nc")]
+    broken = os.pathsep.join([str(tmp_path / "site"), os.environ.get("PYTHONPATH", "")])
+    out = subprocess.run([MPIEXEC or "mpiexec", "-n", "1", *command, ":", "-n", "1",
+                          "-env", "PYTHONPATH", broken, *command], capture_output=True,
+                         text=True, timeout=120, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    assert lines[0].startswith("pypack: error: LAMMPS cannot start on MPI rank 1:"), lines[0]
+    assert 'pip install "pypack[lammps]"' in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml", "site"]
+
+
+@needs_lammps
+def test_periodic_positions_come_back_wrapped_into_the_cell() -> None:
+    """A sphere that crosses the periodic seam within a stage by less than half the
+    skin (0.1 r at the default dynamics.skin = 0.2), so that LAMMPS rebuilds no list and
+    does not wrap it itself: its position comes back in [0, L), a period less than the
+    straight-line x0 + v t."""
+    from pypack.peer.stages import LammpsStages, write_layer
+
+    scene = small(**{"domain.periodic": True, "forces.drag": 0.0})
+    length, r = 0.2, 0.01
+    stages = LammpsStages(scene)
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            path = os.path.join(folder, "one.data")
+            write_layer(path, np.array([[length - 0.02 * r, 0.1, 0.05]]), np.array([r]),
+                        scene)
+            stages.settle(path, 1, 1e-5)
+        stages.lmp.command("velocity all set 1.0 0.0 0.0")
+        out = stages.settle(None, 0, 0.0005)           # 0.05 r along x in free flight
+    finally:
+        stages.close()
+    assert out is not None
+    x = out.positions[0, 0]
+    assert 0.0 <= x < length
+    travelled = 1.0 * out.info["steps"] * stages.dt     # no drag: no force along x
+    assert x == pytest.approx(length - 0.02 * r + travelled - length, abs=1e-12)
 
 
 # ----------------------------------------------------------------------- refusals

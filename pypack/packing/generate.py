@@ -22,7 +22,7 @@ from ..native.settle import simulate
 from ..native.state import ContactHistory
 from ..native.threads import resolve_threads
 from ..scene.container import Scene
-from ..scene.physics import check_load, check_step, masses, time_step
+from ..scene.physics import check_run, masses, time_step
 from .active_zone import stage_split
 from .estimate import Estimate, check_cost, estimate
 from .layers import LayerPlacer
@@ -282,13 +282,8 @@ def _generate(scene: Scene, seed: int | np.random.SeedSequence, progress: bool,
         raise ParameterError(
             f"cost must be the Estimate of this run (this scene, threads = {threads}: "
             f"dimension {dim}, dt = {dt:.6g} s), got {cost!r}")
-    check_load(scene)
-    check_step(scene, dt)
+    check_run(scene, dt)
     extra = max(0.0, scene.dynamics.final_settle_time - scene.dynamics.settle_time)
-    if scene.dynamics.settle_time < dt:
-        raise ParameterError(
-            f"dynamics.settle_time = {scene.dynamics.settle_time:g} s is shorter than the "
-            f"step dt = {dt:.3g} s: a settling stage would have no step")
     if cost is None and leader is None:
         check_cost(estimate(scene, threads, speed=speed, dt=dt), yes=yes)
     positions = np.zeros((0, dim))
@@ -348,8 +343,11 @@ def _generate(scene: Scene, seed: int | np.random.SeedSequence, progress: bool,
                     more = _lammps_stage(leader, positions, velocities, spins,
                                          new_x[:0], new_r[:0], extra)
                 settle_wall += time.perf_counter() - t_settle
+                # rebuilds = -1: not counted (the LAMMPS engine, docs/model.md §7)
+                counted = min(info["rebuilds"], more["rebuilds"]) >= 0
                 info = {**more, **{key: info[key] + more[key] for key in
-                                   ("steps", "particle_steps", "wall_time_s", "rebuilds")},
+                                   ("steps", "particle_steps", "wall_time_s")},
+                        "rebuilds": info["rebuilds"] + more["rebuilds"] if counted else -1,
                         "max_overlap": max(info["max_overlap"], more["max_overlap"])}
                 duration += extra
                 height = bed_height(positions, radii, scene)

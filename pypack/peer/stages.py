@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import ParameterError, PypackError, UnstableStepError
 from ..scene.physics import masses, time_step
 from .law import box_bounds, box_top, refuse_unsupported, setup_commands
-from .runtime import lammps_class, rank_of, size_of, world
+from .runtime import EngineUnavailable, lammps_class, rank_of, size_of, world
 
 OPEN, ABORT, STAGE, END, EXIT = "open", "abort", "stage", "end", "exit"
 
@@ -158,10 +158,16 @@ class LammpsStages:
         None), ordered by atom id, that is, as the particles were added. LAMMPS's own
         ``gather_atoms`` would give every rank the whole bed."""
         n = int(self.lmp.extract_global("nlocal"))
-        atom = self.lmp.numpy.extract_atom
-        local = {name: np.array(atom(name)[:n], dtype=np.float64).reshape(n, -1)
-                 for name in ("x", "v", "omega", "radius")}
-        local["id"] = np.array(atom("id")[:n], dtype=np.int64)
+
+        def own(name: str, width: int, dtype: type) -> np.ndarray:
+            data = self.lmp.numpy.extract_atom(name) if n else None
+            if data is None:      # a rank whose part of the box holds no atom
+                return np.zeros((0, width), dtype=dtype)
+            return np.array(data[:n], dtype=dtype).reshape(n, width)
+
+        local = {name: own(name, 3, np.float64) for name in ("x", "v", "omega")}
+        local["radius"] = own("radius", 1, np.float64)
+        local["id"] = own("id", 1, np.int64)[:, 0]
         parts = [local] if self.comm is None else self.comm.gather(local, root=0)
         if parts is None:
             return None
@@ -174,6 +180,10 @@ class LammpsStages:
         bed = {name: np.concatenate([p[name] for p in parts])[order]
                for name in ("x", "v", "omega", "radius")}
         bed["radius"] = bed["radius"][:, 0]
+        if self.scene.domain.periodic:  # LAMMPS wraps only when it rebuilds its lists
+            period = np.asarray(self.scene.domain.lateral, dtype=np.float64)
+            inside = np.mod(bed["x"][:, :period.size], period)
+            bed["x"][:, :period.size] = np.where(inside >= period, 0.0, inside)  # round-up
         return bed
 
     def close(self) -> None:
@@ -297,8 +307,11 @@ class Leader:
         refuse_unsupported(self.scene)
         remove_stale_folders()
         self.folder = tempfile.mkdtemp(prefix=f"{FOLDER_PREFIX}{os.getpid()}-")
-        self._send((OPEN, self.scene.to_toml()))
-        self.stages = LammpsStages(self.scene, self.comm)
+        # a signal acts once every rank has built its LAMMPS (a collective start-up)
+        with deferred_stop_signals():
+            self._send((OPEN, self.scene.to_toml()))
+            ready_everywhere(self.comm, start_problem()[1])
+            self.stages = LammpsStages(self.scene, self.comm)
 
     def settle(self, new_positions: np.ndarray, new_radii: np.ndarray,
                duration: float) -> StageOutput:
@@ -356,15 +369,49 @@ class Leader:
             self.comm.bcast(message, root=0)
 
 
+def start_problem(toml_text: str | None = None) -> tuple[Any, str | None]:
+    """The scene of ``toml_text`` (None without one) and why this rank cannot start
+    LAMMPS (the scene or the ``lammps`` module), in one line, or None."""
+    from ..scene.container import Scene
+
+    scene = None
+    try:
+        if toml_text is not None:
+            scene = Scene.from_toml_text(toml_text)
+        lammps_class()
+    except Exception as exc:
+        return scene, f"{type(exc).__name__}: {exc}".splitlines()[0]
+    return scene, None
+
+
+def ready_everywhere(comm: Any, problem: str | None) -> None:
+    """Every rank tells the others whether it can start LAMMPS (one MPI allgather), so
+    that all start it or none does.
+
+    Raises
+    ------
+    EngineUnavailable
+        On every rank, naming the first rank that cannot start and why.
+    """
+    problems = [problem] if size_of(comm) == 1 else comm.allgather(problem)
+    for rank, text in enumerate(problems):
+        if text:
+            raise EngineUnavailable(f"LAMMPS cannot start on MPI rank {rank}: {text}")
+
+
 def follow(comm: Any, runs: str = "one") -> int:
     """A follower rank (rank > 0): settle the stages rank 0 sends, pack after pack
     (``runs = "all"``, until ``EXIT``: the command line) or for one pack
     (``"one"``: a :func:`pypack.generate` call). Returns 0, or 1 if a stage failed here
-    (rank 0 reports the error)."""
-    from ..scene.container import Scene
-
+    (rank 0 reports the error). A stop signal that reaches a follower acts when it
+    returns: rank 0 stops the run, and every rank must follow it there."""
     if rank_of(comm) == 0:
         raise RuntimeError("follow() runs on ranks other than 0")
+    with deferred_stop_signals():
+        return _follow(comm, runs)
+
+
+def _follow(comm: Any, runs: str) -> int:
     status = 0
     while True:
         message = comm.bcast(None, root=0)
@@ -372,8 +419,10 @@ def follow(comm: Any, runs: str = "one") -> int:
             return status
         if message[0] == OPEN:
             stages = None
+            scene, problem = start_problem(message[1])
             try:
-                stages = LammpsStages(Scene.from_toml_text(message[1]), comm)
+                ready_everywhere(comm, problem)
+                stages = LammpsStages(scene, comm)
             except Exception:           # rank 0 meets the same error and reports it
                 status = 1
             while True:
@@ -387,6 +436,8 @@ def follow(comm: Any, runs: str = "one") -> int:
                         status = 1
             if stages is not None:
                 stages.close()
+            if message[0] == EXIT:
+                return status
         if runs == "one":
             return status
 
@@ -400,12 +451,16 @@ def exit_followers(comm: Any) -> None:
 def on_ranks(command: Callable[[], int]) -> int:
     """Run a command-line command with the LAMMPS engine on every MPI rank: rank 0 runs
     ``command`` and ends the followers when it returns or fails; the other ranks settle
-    its stages and ignore stop signals (rank 0 stops the run, then ends them)."""
+    its stages and ignore stop signals (rank 0 stops the run, then ends them). The
+    run's status is rank 0's (mpiexec combines the ranks' statuses): the followers
+    return 0, as an error on one is rank 0's too (LAMMPS's errors are collective, and
+    rank 0 names a rank that cannot start)."""
     comm = world()
     if rank_of(comm) > 0:
         for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
-        return follow(comm, "all")
+        follow(comm, "all")
+        return 0
     try:
         return command()
     finally:

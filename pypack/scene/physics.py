@@ -363,3 +363,15 @@ def check_load(scene: SceneLike) -> None:
         f"{LOAD_SAFETY:g} = {bound / LOAD_SAFETY:.3g} r (dynamics.max_overlap = {bound:g}, "
         f"safety factor {LOAD_SAFETY:g}). A smaller time step does not help: raise {young}, "
         "or lower the load (particles.density, forces.gravity, domain.height)")
+
+
+def check_run(scene: SceneLike, dt: float) -> None:
+    """The checks before any settling run of a scene at step ``dt`` (the packs, a LAMMPS
+    deck): the load (:func:`check_load`), the step (:func:`check_step`), and a settling
+    stage of at least one step."""
+    check_load(scene)
+    check_step(scene, dt)
+    if scene.dynamics.settle_time < dt:
+        raise ParameterError(
+            f"dynamics.settle_time = {scene.dynamics.settle_time:g} s is shorter than the "
+            f"step dt = {dt:.3g} s: a settling stage would have no step")
