@@ -7,6 +7,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -191,3 +192,160 @@ def test_an_import_keeps_no_file_of_a_failed_read(tmp_path: Path) -> None:
     (tmp_path / "empty.dump").write_text("")
     out = cli("import", "empty.dump", "--scene", "nowhere.toml", "-o", "e.nc", cwd=tmp_path)
     assert out.returncode == 2 and not (tmp_path / "e.nc").exists()
+
+
+def test_a_deck_makes_the_checks_of_a_pack_run() -> None:
+    """What a pack run refuses before its first step, a deck refuses too: a settling
+    stage shorter than the step, and a load the contact stiffness cannot carry within
+    dynamics.max_overlap (docs/model.md §3)."""
+    scene = pypack.Scene.from_dict(BOX)
+    with pytest.raises(ParameterError, match=r"dynamics\.settle_time = 1e-07 s is shorter"):
+        lammps_deck(scene.replace(**{"dynamics.dt": "auto", "dynamics.settle_time": 1e-7}))
+    with pytest.raises(ParameterError, match=r"raise material\.young"):
+        lammps_deck(scene.replace(**{"material.young": 1e3, "dynamics.dt": 1e-4}))
+
+
+# ------------------------------------------------------------ what an import refuses
+
+def edited_dump(source: Path, target: Path, *, header: str | None = None,
+                box: list[str] | None = None,
+                rows: Callable[[list[list[str]], list[str]], list[list[str]]] | None = None,
+                ) -> None:
+    """``source`` rewritten as ``target``: its ATOMS header line, box lines or rows
+    (each a list of words, given with the column names) replaced; NUMBER OF ATOMS follows
+    the rows."""
+    lines = source.read_text().splitlines()
+    head = next(i for i, line in enumerate(lines) if line.startswith("ITEM: ATOMS"))
+    names = lines[head].split()[2:]
+    table = [line.split() for line in lines[head + 1:]]
+    if rows is not None:
+        table = rows(table, names)
+    boxed = next(i for i, line in enumerate(lines) if line.startswith("ITEM: BOX BOUNDS"))
+    bounds = box if box is not None else lines[boxed + 1:boxed + 4]
+    out = (lines[:3] + [str(len(table))] + lines[boxed:boxed + 1] + bounds
+           + [header or lines[head]] + [" ".join(row) for row in table])
+    target.write_text("\n".join(out) + "\n")
+
+
+def test_an_import_refuses_a_dump_of_another_box(tmp_path: Path) -> None:
+    """A dump whose box across the floor is not the scene's is of another scene: one
+    line that names both boxes and the keys; the height of the box is free (LAMMPS's
+    grows with the bed)."""
+    scene = exported_dump(tmp_path)
+    wider = scene.replace(**{"domain.length": 0.3})
+    with pytest.raises(ParameterError, match=r"x in \[0, 0\.2\] x y in \[0, 0\.2\] m, not "
+                       r"the scene's x in \[0, 0\.3\].*domain\.length = 0\.3 m"):
+        pack_from_dump(tmp_path / "a.dump", wider)
+    edited_dump(tmp_path / "a.dump", tmp_path / "tall.dump",
+                box=["0.0 0.2", "0.0 0.2", "0.0 7.5"])
+    assert pack_from_dump(tmp_path / "tall.dump", scene).info["n_particles"] == 432
+    (tmp_path / "scene.toml").write_text(wider.to_toml())
+    out = cli("import", "a.dump", "--scene", "scene.toml", "-o", "b.nc", cwd=tmp_path)
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
+    assert "its box (ITEM: BOX BOUNDS)" in out.stderr and not (tmp_path / "b.nc").exists()
+
+
+@pytest.mark.parametrize("change, message", [
+    ("repeated id", r"repeats atom ids \(id 1 twice\)"),
+    ("no id", r"has no column id"),
+    ("one spin", r"has omegax but no omegay, omegaz"),
+    ("half a layer", r"its column layer must hold whole numbers >= 0"),
+    ("triclinic", r"has a triclinic box"),
+    ("no box", r"has no 'ITEM: BOX BOUNDS' line"),
+    ("no column", r"names no column"),
+])
+def test_an_import_refuses_a_malformed_dump_in_one_line(tmp_path: Path, change: str,
+                                                        message: str) -> None:
+    scene = exported_dump(tmp_path)
+    source, target = tmp_path / "a.dump", tmp_path / "bad.dump"
+    names = next(line for line in source.read_text().splitlines()
+                 if line.startswith("ITEM: ATOMS")).split()[2:]
+    if change == "repeated id":
+        edited_dump(source, target, rows=lambda t, n: [*t[:-1], [t[0][0], *t[-1][1:]]])
+    elif change == "no id":
+        edited_dump(source, target, header="ITEM: ATOMS " + " ".join(["atom", *names[1:]]))
+    elif change == "one spin":
+        edited_dump(source, target, header="ITEM: ATOMS " + " ".join([*names, "omegax"]),
+                    rows=lambda t, n: [[*row, "0.0"] for row in t])
+    elif change == "half a layer":
+        edited_dump(source, target, rows=lambda t, n: [[*row[:-1], "0.5"] for row in t])
+    elif change == "triclinic":
+        text = source.read_text().replace("ITEM: BOX BOUNDS ff ff ff",
+                                          "ITEM: BOX BOUNDS xy xz yz ff ff ff")
+        target.write_text(text)
+    elif change == "no box":
+        lines = source.read_text().splitlines()
+        target.write_text("\n".join(lines[:4] + lines[8:]) + "\n")
+    else:
+        edited_dump(source, target, header="ITEM: ATOMS")
+    with pytest.raises(ParameterError, match=message) as caught:
+        pack_from_dump(target, scene)
+    assert "\n" not in str(caught.value)
+
+
+def test_an_import_wraps_a_periodic_pack_into_its_cell(tmp_path: Path) -> None:
+    """LAMMPS wraps a periodic axis only when it rebuilds its neighbour lists, so a
+    dump may hold centres a period outside [0, L): they come back inside, where the
+    pack file keeps them (docs/model.md §1), with the same phi."""
+    scene = pypack.Scene.from_dict(DECK_SCENES["periodic"])
+    pack = pypack.generate(scene, 3)
+    pack.to_netcdf(tmp_path / "a.nc")
+    assert cli("export", "a.nc", "--format", "dump", "-o", "a.dump",
+               cwd=tmp_path).returncode == 0
+
+    def shift(table: list[list[str]], names: list[str]) -> list[list[str]]:
+        x, y = names.index("x"), names.index("y")
+        for k, row in enumerate(table):
+            row[x if k % 2 else y] = repr(float(row[x if k % 2 else y]) + (0.2 if k % 4 < 2
+                                                                           else -0.2))
+        return table
+
+    edited_dump(tmp_path / "a.dump", tmp_path / "out.dump", rows=shift)
+    back = pack_from_dump(tmp_path / "out.dump", scene)
+    assert np.all((back.positions[:, :2] >= 0.0) & (back.positions[:, :2] < 0.2))
+    np.testing.assert_allclose(back.positions, pack.positions, rtol=0, atol=1e-15)
+    assert back.phi == pytest.approx(pack.phi, abs=1e-12)
+
+
+def test_an_import_checks_the_layer_log_beside_the_dump(tmp_path: Path) -> None:
+    """``<dump>.layers``: a malformed one is refused in one line naming its file and
+    line; one of another run (its layers do not add up to the dump's particles) is
+    left out with a warning; layers that hold fewer particles than pypack's RSA count
+    for one (LAMMPS's create_atoms ran out of tries) are named in a warning."""
+    scene = exported_dump(tmp_path)
+    dump, log = tmp_path / "a.dump", tmp_path / "a.dump.layers"
+    full = layer_count(scene)
+    header = "# " + " ".join(("layer", "added", "height", "height_max", "kinetic_energy",
+                              "elapsed", "steps"))
+
+    def lines(*added: int) -> str:
+        return "\n".join([header] + [f"{k} {a} 0.05 0.06 1e-9 {k + 1.0} 1000"
+                                     for k, a in enumerate(added)]) + "\n"
+
+    for text, where in [(header + "\n", "has no layer line"),
+                        ("# layer added\n0 144\n", "line 1: the columns layer added"),
+                        (lines(full, full).replace("1 144", "1 144.5"), "line 3 is malformed"),
+                        (lines(full, full).replace("1 144", "2 144"), "line 3 is malformed"),
+                        (lines(full, full) + "2 1 2\n", "line 4 is malformed: 3 columns")]:
+        log.write_text(text)
+        with pytest.raises(ParameterError, match=where) as caught:
+            pack_from_dump(dump, scene)
+        assert "a.dump.layers" in str(caught.value) and "\n" not in str(caught.value)
+    log.write_text(lines(full, full))                  # 288 of the dump's 432
+    with pytest.warns(UserWarning, match="its 2 layers add 288, the dump has 432"):
+        pack = pack_from_dump(dump, scene)
+    np.testing.assert_array_equal(pack.layers["added"], [full] * 3)
+    assert np.isnan(pack.layers["height"]).all()
+
+    def drop(table: list[list[str]], names: list[str]) -> list[list[str]]:
+        return [row for row in table if not (row[-1] == "1" and int(row[0]) % 10 == 0)]
+
+    edited_dump(dump, tmp_path / "short.dump", rows=drop)
+    scene = scene.replace(**{"domain.height": 0.05})    # the thinner bed is still finished
+    fewer = int(np.sum(np.loadtxt(tmp_path / "short.dump", skiprows=9)[:, -1] == 1))
+    (tmp_path / "short.dump.layers").write_text(lines(full, fewer, full))
+    with pytest.warns(UserWarning, match=rf"1 of 3 layers are under-filled, layer 1 "
+                      rf"\(\+{fewer}\) of the {full} particles"):
+        pack = pack_from_dump(tmp_path / "short.dump", scene)
+    np.testing.assert_array_equal(pack.layers["added"], [full, fewer, full])
+    np.testing.assert_array_equal(pack.layers["steps"], [1000] * 3)

@@ -26,7 +26,7 @@ from ..native.rsa import layer_target
 from ..packing.generate import default_max_layers
 from ..packing.layers import LayerPlacer
 from ..peer.law import refuse_unsupported, setup_commands
-from ..scene.physics import time_step
+from ..scene.physics import check_run, time_step
 from .common import PathLike, write_text
 
 #: Largest seed LAMMPS's random number generators take (a positive 31-bit integer).
@@ -100,9 +100,15 @@ def lammps_deck(scene: Any, seed: int = 0, dump: str = "pack.dump") -> str:
     ------
     ParameterError
         For what a deck cannot run: another size law, a cylinder, or a key LAMMPS
-        lacks (:func:`pypack.peer.law.refuse_unsupported`).
+        lacks (:func:`pypack.peer.law.refuse_unsupported`); a load too heavy for the
+        contact stiffness, or ``dynamics.settle_time`` shorter than the step
+        (:func:`pypack.scene.physics.check_run`, as before a pack).
+    UnstableStepError
+        For a step beyond the stable one (:func:`pypack.scene.physics.check_step`).
     """
     _check(scene)
+    dt = time_step(scene)
+    check_run(scene, dt)           # the checks a pack run makes (docs/model.md §3, §7)
     largest = MAX_LAMMPS_SEED - default_max_layers(scene)
     if not 0 <= int(seed) <= largest:
         raise ParameterError(f"--seed = {seed}: a deck's seed must be in [0, {largest}] "
@@ -113,8 +119,7 @@ def lammps_deck(scene: Any, seed: int = 0, dump: str = "pack.dump") -> str:
     dom, lay, dyn = scene.domain, scene.layers, scene.dynamics
     dim = dom.dimension
     r = float(scene.particles.radius)
-    dt = time_step(scene)
-    steps = max(1, round(dyn.settle_time / dt))
+    steps = round(dyn.settle_time / dt)           # >= 1: check_run has settle_time >= dt
     extra = max(0, round((dyn.final_settle_time - dyn.settle_time) / dt))
     lateral = [float(v) for v in dom.lateral]
     lo, hi = [r] * dim, [v - r for v in lateral]
