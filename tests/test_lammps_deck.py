@@ -251,6 +251,8 @@ def test_an_import_refuses_a_dump_of_another_box(tmp_path: Path) -> None:
     ("one spin", r"has omegax but no omegay, omegaz"),
     ("half a layer", r"its column layer must hold whole numbers >= 0"),
     ("triclinic", r"has a triclinic box"),
+    ("general triclinic", r"has a triclinic box"),
+    ("two box lines", r"3 lines of box bounds lo hi"),
     ("no box", r"has no 'ITEM: BOX BOUNDS' line"),
     ("no column", r"names no column"),
 ])
@@ -273,6 +275,13 @@ def test_an_import_refuses_a_malformed_dump_in_one_line(tmp_path: Path, change: 
         text = source.read_text().replace("ITEM: BOX BOUNDS ff ff ff",
                                           "ITEM: BOX BOUNDS xy xz yz ff ff ff")
         target.write_text(text)
+    elif change == "general triclinic":
+        text = source.read_text().replace("ITEM: BOX BOUNDS ff ff ff",
+                                          "ITEM: BOX BOUNDS abc origin ff ff ff")
+        target.write_text(text)
+    elif change == "two box lines":
+        lines = source.read_text().splitlines()
+        target.write_text("\n".join(lines[:7] + lines[8:]) + "\n")
     elif change == "no box":
         lines = source.read_text().splitlines()
         target.write_text("\n".join(lines[:4] + lines[8:]) + "\n")
@@ -323,16 +332,19 @@ def test_an_import_checks_the_layer_log_beside_the_dump(tmp_path: Path) -> None:
                                      for k, a in enumerate(added)]) + "\n"
 
     for text, where in [(header + "\n", "has no layer line"),
-                        ("# layer added\n0 144\n", "line 1: the columns layer added"),
-                        (lines(full, full).replace("1 144", "1 144.5"), "line 3 is malformed"),
-                        (lines(full, full).replace("1 144", "2 144"), "line 3 is malformed"),
+                        (f"# layer added\n0 {full}\n", "line 1: the columns layer added"),
+                        (lines(full, full).replace(f"1 {full}", f"1 {full}.5"),
+                         "line 3 is malformed"),
+                        (lines(full, full).replace(f"1 {full}", f"2 {full}"),
+                         "line 3 is malformed"),
                         (lines(full, full) + "2 1 2\n", "line 4 is malformed: 3 columns")]:
         log.write_text(text)
         with pytest.raises(ParameterError, match=where) as caught:
             pack_from_dump(dump, scene)
         assert "a.dump.layers" in str(caught.value) and "\n" not in str(caught.value)
-    log.write_text(lines(full, full))                  # 288 of the dump's 432
-    with pytest.warns(UserWarning, match="its 2 layers add 288, the dump has 432"):
+    log.write_text(lines(full, full))                  # two of the dump's three layers
+    with pytest.warns(UserWarning, match=f"its 2 layers add {2 * full}, the dump has "
+                      f"{3 * full}"):
         pack = pack_from_dump(dump, scene)
     np.testing.assert_array_equal(pack.layers["added"], [full] * 3)
     assert np.isnan(pack.layers["height"]).all()
@@ -349,3 +361,38 @@ def test_an_import_checks_the_layer_log_beside_the_dump(tmp_path: Path) -> None:
         pack = pack_from_dump(tmp_path / "short.dump", scene)
     np.testing.assert_array_equal(pack.layers["added"], [full, fewer, full])
     np.testing.assert_array_equal(pack.layers["steps"], [1000] * 3)
+    log.write_text(lines(full, full, full).replace("1000\n", "1000   # settled\n", 1))
+    assert pack_from_dump(dump, scene.replace(**{"domain.height": 0.05})).layers[
+        "steps"].tolist() == [1000] * 3                # a comment may end a line
+
+
+def test_a_layer_log_gives_a_dump_without_a_layer_column_its_layers(tmp_path: Path) -> None:
+    """A dump with no layer column and a ``<dump>.layers`` that holds its particles: in
+    the order of the ids 1..N (a deck's), the log gives each particle its layer; with
+    other ids it cannot, and is left out with a warning."""
+    scene = exported_dump(tmp_path)
+    full = layer_count(scene)
+    pack = pypack.Pack.from_netcdf(tmp_path / "a.nc")
+    (tmp_path / "a.dump.layers").write_text(
+        "# layer added height height_max kinetic_energy elapsed steps\n"
+        + "".join(f"{k} {full} 0.05 0.06 1e-9 {k + 1.0} 1000\n" for k in range(3)))
+
+    def no_layer(table: list[list[str]], names: list[str]) -> list[list[str]]:
+        return [row[:-1] for row in table]
+
+    header = "ITEM: ATOMS id type x y z radius vx vy vz"
+    edited_dump(tmp_path / "a.dump", tmp_path / "b.dump", header=header, rows=no_layer)
+    (tmp_path / "b.dump.layers").write_text((tmp_path / "a.dump.layers").read_text())
+    back = pack_from_dump(tmp_path / "b.dump", scene)
+    assert np.all(np.diff(pack.layer) >= 0)         # the export numbers ids in layers
+    np.testing.assert_array_equal(back.layer, pack.layer)
+    np.testing.assert_array_equal(back.layers["steps"], [1000] * 3)
+
+    def renumbered(table: list[list[str]], names: list[str]) -> list[list[str]]:
+        return [[str(2 * int(row[0])), *row[1:-1]] for row in table]
+
+    edited_dump(tmp_path / "a.dump", tmp_path / "c.dump", header=header, rows=renumbered)
+    (tmp_path / "c.dump.layers").write_text((tmp_path / "a.dump.layers").read_text())
+    with pytest.warns(UserWarning, match=r"no layer column, and its ids are not 1\.\.N"):
+        other = pack_from_dump(tmp_path / "c.dump", scene)
+    assert other.layers["added"].tolist() == [3 * full] and not other.layer.any()

@@ -224,21 +224,24 @@ def test_a_leader_error_ends_every_rank(tmp_path: Path) -> None:
     """An error on rank 0 in the middle of a pack (the layer bound) ends the followers
     too: the API under mpiexec returns on every rank in bounded time."""
     script = tmp_path / "run.py"
-    script.write_text(
-        "import sys, pypack\n"
+    script.write_text(    # each rank its own file: mpiexec interleaves the ranks' output
+        "import pathlib, pypack\n"
+        "from pypack.peer.runtime import rank_of, world\n"
+        "said = pathlib.Path(__file__).with_name(f'rank{rank_of(world())}.txt')\n"
         f"scene = pypack.Scene.from_toml({str(tmp_path / 'scene.toml')!r})\n"
         "try:\n"
         "    pack = pypack.generate(scene, 1, engine='lammps', max_layers=1)\n"
         "except pypack.PypackError as exc:\n"
-        "    print('rank 0:', exc)\n"
+        "    said.write_text(f'raised {exc}')\n"
         "else:\n"
-        "    print('follower returned', pack)\n")
+        "    said.write_text(f'returned {pack}')\n")
     (tmp_path / "scene.toml").write_text(small().to_toml())
     out = subprocess.run([MPIEXEC or "mpiexec", "-n", "2", sys.executable, str(script)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "rank 0: the pack did not reach domain.height" in out.stdout
-    assert "follower returned None" in out.stdout
+    assert (tmp_path / "rank0.txt").read_text().startswith(
+        "raised the pack did not reach domain.height")
+    assert (tmp_path / "rank1.txt").read_text() == "returned None"
 
 
 def _start_long_run(tmp_path: Path) -> tuple[subprocess.Popen[str], Path]:
@@ -358,37 +361,52 @@ def test_a_stop_signal_to_rank_0_alone_ends_a_long_stage_within_a_chunk(
 
 
 @needs_ranks
-@pytest.mark.parametrize("group", [False, True], ids=["to-rank-0", "to-every-process"])
+@pytest.mark.parametrize("target", ["to-rank-0", "to-a-follower", "to-every-process"])
 def test_an_interrupt_mid_stage_ends_every_rank_of_an_api_run(tmp_path: Path,
-                                                              group: bool) -> None:
+                                                              target: str) -> None:
     """From Python under mpiexec, Ctrl-C's KeyboardInterrupt in the middle of a stage,
-    on rank 0 alone or on every process (mpiexec passes it on to every rank as well):
-    rank 0 raises it once every rank has left the stage, a follower that got it raises
-    it when the pack has ended, and every rank returns (none waits in a collective call
-    for ever)."""
+    on rank 0 alone, on a follower alone, or on every process (mpiexec passes it on to
+    every rank as well): the stage ends on every rank after its chunk, rank 0 raises it
+    once every rank has left the stage (a follower's as its own), a follower that got it
+    raises it when the pack has ended, and every rank returns (none waits in a
+    collective call for ever)."""
     (tmp_path / "wide.toml").write_text(small(**WIDE).to_toml())
     script = tmp_path / "run.py"
     script.write_text(
         "import os, sys, pypack\n"
         "from pypack.peer.runtime import rank_of, world\n"
+        "def say(line):     # one write per line: mpiexec interleaves the ranks' writes\n"
+        "    sys.stdout.write(line + '\\n')\n"
+        "    sys.stdout.flush()\n"
         "rank = rank_of(world())\n"
+        "say(f'pid {rank} {os.getpid()}')\n"
         f"scene = pypack.Scene.from_toml({str(tmp_path / 'wide.toml')!r})\n"
         "def hook(stage):\n"
-        "    print('stage', stage.stage, os.getpid(), flush=True)\n"
+        "    say(f'stage {stage.stage} {os.getpid()}')\n"
         "try:\n"
         "    pack = pypack.generate(scene, 1, engine='lammps', on_stage=hook)\n"
         "except KeyboardInterrupt:\n"
-        "    print(f'rank {rank} interrupted', flush=True)\n"
+        "    say(f'rank {rank} interrupted')\n"
         "else:\n"
-        "    print(f'rank {rank} returned {pack}', flush=True)\n")
+        "    say(f'rank {rank} returned {pack}')\n")
     proc = subprocess.Popen([MPIEXEC or "mpiexec", "-n", "2", sys.executable, str(script)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     try:
         assert proc.stdout is not None
-        rank0 = int(proc.stdout.readline().split()[2])     # after the first stage
+        pids = {}
+        while True:                      # both ranks' pids, then the first stage's end
+            words = proc.stdout.readline().split()
+            assert words, "the run ended before its first stage"
+            if words[0] == "pid":
+                pids[int(words[1])] = int(words[2])
+            elif words[0] == "stage" and len(pids) == 2:
+                break
         time.sleep(1.0)
-        os.killpg(proc.pid, signal.SIGINT) if group else os.kill(rank0, signal.SIGINT)
+        if target == "to-every-process":
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            os.kill(pids[0 if target == "to-rank-0" else 1], signal.SIGINT)
         rest, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -396,7 +414,7 @@ def test_an_interrupt_mid_stage_ends_every_rank_of_an_api_run(tmp_path: Path,
             proc.wait()
     assert proc.returncode == 0, err
     assert "rank 0 interrupted" in rest, rest
-    follower = "rank 1 interrupted" if group else "rank 1 returned None"
+    follower = "rank 1 returned None" if target == "to-rank-0" else "rank 1 interrupted"
     assert follower in rest, rest
 
 
@@ -542,6 +560,7 @@ def test_without_lammps_the_error_says_how_to_install_it(tmp_path: Path) -> None
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and 'pip install "pypack[lammps]"' in lines[0], out.stderr
+    assert "MPI rank" not in lines[0] and "EngineUnavailable" not in lines[0], lines[0]
 
 
 def test_ranks_without_mpi4py_are_refused(monkeypatch: pytest.MonkeyPatch) -> None:

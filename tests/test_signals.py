@@ -216,22 +216,39 @@ def test_fifty_timed_interrupts_of_the_combine(finished_study):
     print(f"\n50 timed interrupts, 0 hangs; ended: {tally}")
 
 
+def wait_for_sigterm_handler(proc: subprocess.Popen, timeout: float = 30.0) -> None:
+    """Wait until ``proc`` catches SIGTERM (the SigCgt mask of /proc/<pid>/status): the
+    ``pypack`` command's handlers are then in place."""
+    bit = 1 << (signal.SIGTERM - 1)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and proc.poll() is None:
+        with open(f"/proc/{proc.pid}/status") as status:
+            caught = next(line for line in status if line.startswith("SigCgt:"))
+        if int(caught.split()[1], 16) & bit:
+            return
+        time.sleep(0.001)
+    raise AssertionError("the command did not install its SIGTERM handler in time")
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_during_start_up_prints_one_line(tmp_path, sig):
     """Ctrl-C or SIGTERM while the command starts and plans (importing, reading the
-    study): one line, exit 128 + the signal, no traceback. A signal that a loaded
-    machine delays past the start-up reaches the running study instead, which has its
-    own test; the earliest signal (0.15 s, well inside the imports) must land in the
-    start-up."""
-    # a pack that outlasts the latest signal (1.2 s), so that no finished pack speaks first
+    study): one line, exit 128 + the signal, no traceback. The signals are sent once the
+    command's handlers are in place (its SIGTERM handler shows in /proc): before that
+    the interpreter has not reached pypack's code, and a signal is Python's own (a
+    loaded machine can take longer than any fixed delay to get there). A signal that a
+    loaded machine delays past the start-up reaches the running study instead, which
+    has its own test; the earliest signal (at once) must land in the start-up."""
+    # a pack that outlasts the latest signal (1.05 s), so that no finished pack speaks first
     study = write_study(tmp_path, packs=1, height=0.03, settle=2.0)
     rng = random.Random(int(sig))
     in_start_up = 0
-    for i, delay in enumerate([0.15, rng.uniform(0.15, 1.2)]):
+    for i, delay in enumerate([0.0, rng.uniform(0.0, 1.05)]):
         out = tmp_path / f"s{i}.nc"
         proc = subprocess.Popen(cli("study", str(study), "-o", str(out)),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                                 preexec_fn=default_signals)
+        wait_for_sigterm_handler(proc)
         time.sleep(delay)
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=TIMEOUT)

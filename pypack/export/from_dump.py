@@ -76,7 +76,7 @@ def read_dump_frame(path: PathLike) -> tuple[int, dict[str, np.ndarray], np.ndar
     b = next((k for k in range(i + 1, j) if lines[k].startswith("ITEM: BOX BOUNDS")), None)
     if b is None:
         raise ParameterError(f"{where} has no 'ITEM: BOX BOUNDS' line (the box)")
-    if "xy" in lines[b].split():
+    if {"xy", "abc"} & set(lines[b].split()):
         raise ParameterError(f"{where} has a triclinic box ({lines[b].strip()}); a pack's "
                              "container is an orthogonal box")
     names = lines[j].split()[2:]
@@ -88,8 +88,10 @@ def read_dump_frame(path: PathLike) -> tuple[int, dict[str, np.ndarray], np.ndar
         if not lines[i + 2].startswith("ITEM: NUMBER OF ATOMS"):
             raise ValueError("ITEM: NUMBER OF ATOMS")
         n = int(lines[i + 3].split()[0])
+        if b + 3 >= j:
+            raise ValueError("3 lines of box bounds lo hi")
         box = np.array([[float(v) for v in lines[b + 1 + a].split()[:2]] for a in range(3)])
-        if b + 3 >= j or box.shape != (3, 2):
+        if box.shape != (3, 2):
             raise ValueError("3 lines of box bounds lo hi")
         rows = lines[j + 1:j + 1 + n]
         if len(rows) < n:
@@ -145,16 +147,17 @@ def _read_layer_log(path: Path) -> np.ndarray:
         raise ParameterError(f"{path} is not a deck's layer log: not a text file") from exc
     rows = []
     for number, line in enumerate(lines, start=1):
-        fields = line.split()
-        if not fields:
+        text = line.strip()
+        if not text:
             continue
-        if fields[0].startswith("#"):
-            names = tuple(" ".join(fields).lstrip("#").split())
+        if text.startswith("#"):
+            names = tuple(text.lstrip("#").split())
             if number == 1 and names != LAYER_COLUMNS:
                 raise ParameterError(
                     f"{path}, line 1: the columns {' '.join(names) or '(none)'}, not a "
                     f"deck's layer log ({' '.join(LAYER_COLUMNS)})")
             continue
+        fields = text.split("#", 1)[0].split()       # a comment may end a line
         try:
             if len(fields) != len(LAYER_COLUMNS):
                 raise ValueError(f"{len(fields)} columns, not the {len(LAYER_COLUMNS)} "
@@ -175,9 +178,10 @@ def _read_layer_log(path: Path) -> np.ndarray:
     return np.array(rows)
 
 
-def _shortfall(path: Path, added: np.ndarray, scene: Scene) -> None:
-    """Warn of layers LAMMPS under-filled: ``create_atoms ... maxtry`` only warns when
-    it runs out of tries (pypack's own RSA raises RSASaturationError)."""
+def _shortfall(name: str, added: np.ndarray, scene: Scene) -> None:
+    """Warn of layers a deck's LAMMPS under-filled (``added``: their counts, from its
+    layer log ``name``): ``create_atoms ... maxtry`` only warns when it runs out of tries
+    (pypack's own RSA raises RSASaturationError)."""
     if scene.particles.distribution != "congruent" or scene.domain.cylinder:
         return                             # not a deck's scene: no count to hold it to
     full = layer_count(scene)
@@ -188,44 +192,57 @@ def _shortfall(path: Path, added: np.ndarray, scene: Scene) -> None:
     if short.size > NAMED_LAYERS:
         named += f" and {short.size - NAMED_LAYERS} more"
     warnings.warn(
-        f"{path.name}: {short.size} of {added.size} layers are under-filled, layer "
+        f"{name}: {short.size} of {added.size} layers are under-filled, layer "
         f"{named} of the {full} particles a layer holds at layers.density = "
         f"{scene.layers.density:g}: LAMMPS's create_atoms ran out of layers.max_tries = "
         f"{scene.layers.max_tries} tries per particle; raise layers.max_tries or lower "
         "layers.density", UserWarning, stacklevel=4)
 
 
-def _read_layers(path: Path, layer: np.ndarray, recorded: bool,
-                 scene: Scene) -> dict[str, np.ndarray]:
-    """The per-layer log: the deck's ``<dump>.layers`` where it exists and holds the
-    dump's particles, else the layer sizes from the particles' layer column and NaN (-1
-    for counts) for the rest. ``recorded``: the dump has a layer column. Warns of
+def _read_layers(path: Path, layer: np.ndarray, column: str | None, ids: np.ndarray,
+                 scene: Scene) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The per-layer log and each particle's layer. The log is the deck's
+    ``<dump>.layers`` where it exists and holds the dump's particles (layer by layer
+    where the dump has a layer column, named ``column``; else in the order of their ids
+    1..N, the order a deck adds them, which then gives each particle's layer), else the
+    layer sizes from ``layer`` and NaN (-1 for counts) for the rest. Warns of
     under-filled layers, and of a log whose layers do not hold the dump's particles."""
-    k = int(layer.max()) + 1 if layer.size else 0
     if path.is_file():
         log = _read_layer_log(path)
         added = log[:, 1].astype(np.int64)
-        dumped = np.bincount(layer, minlength=added.size) if recorded else None
-        if int(added.sum()) == layer.size and (dumped is None or np.array_equal(dumped,
-                                                                                added)):
-            _shortfall(path, added, scene)
+        total = int(added.sum())
+        why = f"its {added.size} layers add {total}, the dump has {layer.size}"
+        if total == layer.size and column is not None:
+            holds = np.array_equal(np.bincount(layer, minlength=added.size), added)
+            why += f" but not layer by layer (its {column} column)"
+        elif total == layer.size:
+            holds = np.array_equal(ids, np.arange(1, layer.size + 1))
+            why += (" but no layer column, and its ids are not 1..N (the order a deck "
+                    "adds the particles in)")
+        else:
+            holds = False
+        if holds:
+            if column is None:
+                layer = np.repeat(np.arange(added.size), added)
+            _shortfall(path.name, added, scene)
             elapsed = log[:, 5]
             return {"added": added, "height": log[:, 2], "height_max": log[:, 3],
                     "kinetic_energy": log[:, 4],
                     "wall_time": np.diff(np.concatenate([[0.0], elapsed])),
                     "steps": log[:, 6].astype(np.int64),
-                    "tries": np.full(added.size, -1, dtype=np.int64)}
-        by_layer = " by layer (its i_layer column)" if int(added.sum()) == layer.size else ""
-        warnings.warn(
-            f"{path.name} does not hold the dump's particles: its {added.size} layers add "
-            f"{int(added.sum())}, the dump has {layer.size}{by_layer}; it is from another "
-            "run and is left out (the layers are counted from the dump)", UserWarning,
-            stacklevel=3)
+                    "tries": np.full(added.size, -1, dtype=np.int64)}, layer
+        warnings.warn(f"{path.name} does not hold the dump's particles: {why}; it is from "
+                      "another run and is left out (the layers are counted from the dump)",
+                      UserWarning, stacklevel=3)
+    k = int(layer.max()) + 1 if layer.size else 0
+    counts = np.bincount(layer, minlength=k).astype(np.int64)
+    # no shortfall test here: pypack's own RSA carries a radius it could not place to
+    # the next layer, so its packs' layers need not hold one count each
     nan = np.full(k, np.nan)
-    return {"added": np.bincount(layer, minlength=k).astype(np.int64), "height": nan,
-            "height_max": nan.copy(), "kinetic_energy": nan.copy(),
-            "wall_time": nan.copy(), "steps": np.full(k, -1, dtype=np.int64),
-            "tries": np.full(k, -1, dtype=np.int64)}
+    return {"added": counts, "height": nan, "height_max": nan.copy(),
+            "kinetic_energy": nan.copy(), "wall_time": nan.copy(),
+            "steps": np.full(k, -1, dtype=np.int64),
+            "tries": np.full(k, -1, dtype=np.int64)}, layer
 
 
 def pack_from_dump(path: PathLike, scene: Scene | PathLike | None = None) -> Pack:
@@ -257,9 +274,10 @@ def pack_from_dump(path: PathLike, scene: Scene | PathLike | None = None) -> Pac
     UnsettledPackWarning
         If the bed is below ``domain.height`` (the run stopped before it was finished).
     UserWarning
-        If layers hold fewer particles than pypack's RSA counts for one
-        (``create_atoms`` ran out of ``layers.max_tries``), or ``<dump>.layers`` does
-        not hold the dump's particles (it is then left out).
+        If layers of ``<dump>.layers`` hold fewer particles than pypack's RSA counts
+        for one (``create_atoms`` ran out of ``layers.max_tries``), or ``<dump>.layers``
+        does not hold the dump's particles (it is then left out). Without a layer
+        column, a log that holds them gives each particle its layer in id order.
     """
     path = Path(path)
     if scene is None:
@@ -304,8 +322,8 @@ def pack_from_dump(path: PathLike, scene: Scene | PathLike | None = None) -> Pac
         raise ParameterError(f"{path}: its column {column} must hold whole numbers >= 0 "
                              "(the 0-based layer of each particle)")
     layer = (np.zeros(radii.size) if source is None else source).astype(np.int64)
-    layers = _read_layers(path.with_name(path.name + ".layers"), layer, source is not None,
-                          scene)
+    layers, layer = _read_layers(path.with_name(path.name + ".layers"), layer, column,
+                                 cols["id"], scene)
     from ..analysis.density import max_height, packing_density
 
     m = masses(radii, scene.particles.density)

@@ -250,6 +250,7 @@ def generate(scene: Scene, seed: int | np.random.SeedSequence = 0, progress: boo
                 raise ParameterError(f'threads = {threads} with engine = "lammps": LAMMPS '
                                      "runs one thread per MPI rank; use threads = 1 and "
                                      "mpiexec -n N for N ranks")
+            check_run(scene, time_step(scene))   # before every rank builds LAMMPS
             leader.open()
         except BaseException:
             leader.close()

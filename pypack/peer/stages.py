@@ -67,16 +67,22 @@ class LammpsStages:
     comm: Any = None
     lmp: Any = field(init=False, repr=False)
     count: int = field(init=False, default=0)
+    #: The stop signal a rank's ``stop_requested`` gave in the last stage (0: none).
+    stop_signal: int = field(init=False, default=0)
 
     def __post_init__(self) -> None:
         cls = lammps_class()
         self.lmp = cls(cmdargs=_QUIET) if self.comm is None else \
             cls(cmdargs=_QUIET, comm=self.comm)
-        self.lmp.commands_list(setup_commands(self.scene))
+        try:
+            self.lmp.commands_list(setup_commands(self.scene))
+        except BaseException:   # LAMMPS's errors are collective: every rank closes here
+            self.lmp.close()
+            raise
         self.dt = time_step(self.scene)
 
     def settle(self, data_path: str | None, count: int, duration: float,
-               stop_requested: Callable[[], bool] | None = None) -> StageOutput | None:
+               stop_requested: Callable[[], int] | None = None) -> StageOutput | None:
         """Add the ``count`` particles of the data file ``data_path`` (written by
         :func:`write_layer` on rank 0; None: none) at rest and settle the whole bed for
         ``duration``. Every rank calls this with the same arguments; rank 0 gets the
@@ -85,10 +91,11 @@ class LammpsStages:
         The particles come in by ``read_data ... add append``, which LAMMPS's rank 0
         reads: the library's ``create_atoms`` writes past the local atoms into the ghost
         slots of the previous stage, and then overruns the atom map (a crash). The stage
-        runs in chunks of about :data:`CHUNK_SECONDS`; after each, rank 0 tells every rank
-        whether to go on, and stops early when ``stop_requested()`` (rank 0 only) says so,
-        so that a stop signal ends a long stage within a chunk, with every rank at the
-        same point of the protocol.
+        runs in chunks of about :data:`CHUNK_SECONDS`; after each, the ranks tell one
+        another whether to go on (one allgather: rank 0's chunk and every rank's
+        ``stop_requested()``, a signal number or 0), and stop early when any rank asks,
+        so that a stop signal to any rank ends a long stage within a chunk, with every
+        rank at the same point of the protocol; :attr:`stop_signal` is then the signal.
         """
         scene = self.scene
         dim = scene.domain.dimension
@@ -99,16 +106,17 @@ class LammpsStages:
         while True:
             self._run(f"run {chunk} {'' if first else 'pre no '}post no")
             done, first = done + chunk, False
-            decision = None
+            request = int(stop_requested()) if stop_requested is not None else 0
             if rank_of(self.comm) == 0:
-                stop = done >= steps or (stop_requested is not None and stop_requested())
                 rate = done / max(time.perf_counter() - t0, 1e-9)
-                decision = (stop, min(steps - done, max(MIN_CHUNK_STEPS,
-                                                        round(rate * CHUNK_SECONDS))))
-            if size_of(self.comm) > 1:
-                decision = self.comm.bcast(decision, root=0)
-            stop, chunk = decision
-            if stop:
+                chunk = min(steps - done, max(MIN_CHUNK_STEPS, round(rate * CHUNK_SECONDS)))
+                mine: Any = (chunk, request)
+            else:
+                mine = request
+            everyone = [mine] if size_of(self.comm) == 1 else self.comm.allgather(mine)
+            chunk, requests = everyone[0][0], [everyone[0][1], *everyone[1:]]
+            self.stop_signal = next((sig for sig in requests if sig), 0)
+            if done >= steps or self.stop_signal:
                 break
         wall = time.perf_counter() - t0
         steps = done
@@ -335,10 +343,12 @@ class Leader:
         with deferred_stop_signals() as seen:
             self._send(message)
             try:
-                out = self.stages.settle(*message[1:], stop_requested=lambda: bool(seen))
+                out = self.stages.settle(*message[1:], stop_requested=lambda: first_signal(seen))
             finally:
                 if path is not None:
                     os.remove(path)
+        if self.stages.stop_signal:     # a follower's signal stops rank 0 as its own would
+            signal.raise_signal(self.stages.stop_signal)
         if out is None:
             raise RuntimeError("rank 0 got no bed from LAMMPS")
         bound = float(self.scene.dynamics.max_overlap)
@@ -379,6 +389,8 @@ def start_problem(toml_text: str | None = None) -> tuple[Any, str | None]:
         if toml_text is not None:
             scene = Scene.from_toml_text(toml_text)
         lammps_class()
+    except PypackError as exc:
+        return scene, str(exc).splitlines()[0]
     except Exception as exc:
         return scene, f"{type(exc).__name__}: {exc}".splitlines()[0]
     return scene, None
@@ -391,10 +403,14 @@ def ready_everywhere(comm: Any, problem: str | None) -> None:
     Raises
     ------
     EngineUnavailable
-        On every rank, naming the first rank that cannot start and why.
+        On every rank, naming the first rank that cannot start and why (in one process,
+        why alone).
     """
-    problems = [problem] if size_of(comm) == 1 else comm.allgather(problem)
-    for rank, text in enumerate(problems):
+    if size_of(comm) == 1:
+        if problem:
+            raise EngineUnavailable(problem)
+        return
+    for rank, text in enumerate(comm.allgather(problem)):
         if text:
             raise EngineUnavailable(f"LAMMPS cannot start on MPI rank {rank}: {text}")
 
@@ -403,15 +419,21 @@ def follow(comm: Any, runs: str = "one") -> int:
     """A follower rank (rank > 0): settle the stages rank 0 sends, pack after pack
     (``runs = "all"``, until ``EXIT``: the command line) or for one pack
     (``"one"``: a :func:`pypack.generate` call). Returns 0, or 1 if a stage failed here
-    (rank 0 reports the error). A stop signal that reaches a follower acts when it
-    returns: rank 0 stops the run, and every rank must follow it there."""
+    (rank 0 reports the error). A stop signal that reaches a follower ends the stage on
+    every rank after its chunk and then acts on rank 0 as if rank 0 had got it (rank 0
+    stops the run); on the follower it acts when this returns."""
     if rank_of(comm) == 0:
         raise RuntimeError("follow() runs on ranks other than 0")
-    with deferred_stop_signals():
-        return _follow(comm, runs)
+    with deferred_stop_signals() as seen:
+        return _follow(comm, runs, seen)
 
 
-def _follow(comm: Any, runs: str) -> int:
+def first_signal(seen: list[int]) -> int:
+    """The first stop signal ``seen`` (:func:`deferred_stop_signals`), or 0."""
+    return seen[0] if seen else 0
+
+
+def _follow(comm: Any, runs: str, seen: list[int]) -> int:
     status = 0
     while True:
         message = comm.bcast(None, root=0)
@@ -431,7 +453,7 @@ def _follow(comm: Any, runs: str) -> int:
                     break
                 if stages is not None and status == 0:
                     try:
-                        stages.settle(*message[1:])
+                        stages.settle(*message[1:], stop_requested=lambda: first_signal(seen))
                     except Exception:
                         status = 1
             if stages is not None:
