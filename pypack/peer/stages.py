@@ -318,7 +318,7 @@ class Leader:
         # a signal acts once every rank has built its LAMMPS (a collective start-up)
         with deferred_stop_signals():
             self._send((OPEN, self.scene.to_toml()))
-            ready_everywhere(self.comm, start_problem()[1])
+            _ready_everywhere(self.comm, _start_problem()[1])
             self.stages = LammpsStages(self.scene, self.comm)
 
     def settle(self, new_positions: np.ndarray, new_radii: np.ndarray,
@@ -343,7 +343,7 @@ class Leader:
         with deferred_stop_signals() as seen:
             self._send(message)
             try:
-                out = self.stages.settle(*message[1:], stop_requested=lambda: first_signal(seen))
+                out = self.stages.settle(*message[1:], stop_requested=lambda: _first_signal(seen))
             finally:
                 if path is not None:
                     os.remove(path)
@@ -379,7 +379,7 @@ class Leader:
             self.comm.bcast(message, root=0)
 
 
-def start_problem(toml_text: str | None = None) -> tuple[Any, str | None]:
+def _start_problem(toml_text: str | None = None) -> tuple[Any, str | None]:
     """The scene of ``toml_text`` (None without one) and why this rank cannot start
     LAMMPS (the scene or the ``lammps`` module), in one line, or None."""
     from ..scene.container import Scene
@@ -396,7 +396,7 @@ def start_problem(toml_text: str | None = None) -> tuple[Any, str | None]:
     return scene, None
 
 
-def ready_everywhere(comm: Any, problem: str | None) -> None:
+def _ready_everywhere(comm: Any, problem: str | None) -> None:
     """Every rank tells the others whether it can start LAMMPS (one MPI allgather), so
     that all start it or none does.
 
@@ -428,7 +428,7 @@ def follow(comm: Any, runs: str = "one") -> int:
         return _follow(comm, runs, seen)
 
 
-def first_signal(seen: list[int]) -> int:
+def _first_signal(seen: list[int]) -> int:
     """The first stop signal ``seen`` (:func:`deferred_stop_signals`), or 0."""
     return seen[0] if seen else 0
 
@@ -441,9 +441,9 @@ def _follow(comm: Any, runs: str, seen: list[int]) -> int:
             return status
         if message[0] == OPEN:
             stages = None
-            scene, problem = start_problem(message[1])
+            scene, problem = _start_problem(message[1])
             try:
-                ready_everywhere(comm, problem)
+                _ready_everywhere(comm, problem)
                 stages = LammpsStages(scene, comm)
             except Exception:           # rank 0 meets the same error and reports it
                 status = 1
@@ -453,7 +453,7 @@ def _follow(comm: Any, runs: str, seen: list[int]) -> int:
                     break
                 if stages is not None and status == 0:
                     try:
-                        stages.settle(*message[1:], stop_requested=lambda: first_signal(seen))
+                        stages.settle(*message[1:], stop_requested=lambda: _first_signal(seen))
                     except Exception:
                         status = 1
             if stages is not None:
